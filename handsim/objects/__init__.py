@@ -1,0 +1,1 @@
+"""Object catalogue, mesh import/repair and geometric queries (see issue: objects)."""

@@ -1,0 +1,1 @@
+"""PyBullet simulation: World, grasp execution and validation, demos (see docs/simulation.md)."""

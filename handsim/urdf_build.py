@@ -1,0 +1,463 @@
+"""Generate ``urdf/hand15/hand15.urdf`` from SynGrasp's paradigmatic-hand DH table.
+
+Run ``python -m handsim.urdf_build`` to rewrite the committed URDF; a test checks the
+committed file equals a fresh build.
+
+Conversion (classic DH, H_i = Rz(theta_i + q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)): the
+link moved by joint i has the frame F_{i-1} Rz(theta_i + q_i), i.e. it rotates about
+its own z axis, its phalanx lies along its +x axis from the origin to (a_i, 0, d_i),
+and joint i+1 sits at the constant offset Tz(d_i) Tx(a_i) Rx(alpha_i) Rz(theta_{i+1})
+from it. The first joint's origin is the finger base (translation from the table,
+rotation B = [[0,-1,0],[1,0,0],[0,0,1]]) times Rz(theta_1); the fingertip frame is a
+fixed child at Tz(d_4) Tx(a_4) Rx(alpha_4). Every URDF joint axis is therefore +z and
+URDF forward kinematics equals DH forward kinematics exactly (up to rounding of the
+printed numbers, which are written with 17 significant digits).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from handsim.assets import asset_dir
+
+#: One factor scales every DH length (and base position) from SynGrasp's paradigmatic
+#: hand (wrist origin to middle fingertip 165 mm) to an adult hand of 186.5 mm.
+SCALE = 1.13
+
+#: Finger base rotation of the paradigmatic hand (SGparadigmatic.m).
+BASE_ROTATION = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+FINGERS = ("thumb", "index", "middle", "ring", "little")
+
+#: Phalanx capsule radius per finger (m).
+CAPSULE_RADIUS = {
+    "thumb": 0.0095,
+    "index": 0.0085,
+    "middle": 0.0085,
+    "ring": 0.008,
+    "little": 0.008,
+}
+
+#: Palm box: x half-width, y length from the wrist origin, z thickness (m). The palm's
+#: palmar face is at z = -PALM_THICKNESS / 2 (the palm faces -z).
+PALM_HALF_WIDTH = 0.036
+PALM_THICKNESS = 0.022
+
+PALM_MASS = 0.30  # kg
+PHALANX_DENSITY = 1100.0  # kg/m^3, soft tissue and bone
+MIN_LINK_MASS = 0.005  # kg, for the zero-length abduction links
+FRAME_MASS = 1e-5  # kg, for the fingertip and keypoint marker frames
+
+#: Joint limits (rad). Fingers from the AAOS ranges of motion (MCP -20..90 deg, PIP
+#: 0..100 deg, DIP = 2/3 PIP); abduction and the thumb's DH coordinates are set
+#: around the synergy data (see urdf/hand15/README.md for the reasoning).
+LIMITS = {
+    "thumb_1": (-1.75, 0.0),
+    "thumb_2": (0.7, 2.5),
+    "thumb_3": (-1.2, 0.4),
+    "thumb_4": (-0.35, 1.4),
+    "index_abd": (-0.35, 0.7),
+    "middle_abd": (0.0, 0.0),
+    "ring_abd": (-0.7, 0.35),
+    "little_abd": (-0.9, 0.35),
+}
+MCP_LIMITS = (-0.35, 1.5708)
+PIP_LIMITS = (0.0, 1.7453)
+
+#: DIP = DIP_RATIO * PIP (synergy data; 2:3 DIP:PIP ratio of seed 003).
+DIP_RATIO = 2.0 / 3.0
+
+JOINT_EFFORT = 1.0  # N m, URDF effort limit (the simulator sets its own caps)
+JOINT_VELOCITY = 3.0  # rad/s
+
+
+@dataclass(frozen=True)
+class DHRow:
+    finger: str
+    joint: str
+    alpha: float
+    a: float  # m, scaled
+    theta: float
+    d: float  # m, scaled
+    base: tuple[float, float, float]  # m, scaled
+
+
+def read_dh_table(path: Path | None = None, scale: float = SCALE) -> list[DHRow]:
+    """Read the paradigmatic-hand DH table (mm) and return scaled rows (m)."""
+    path = path or asset_dir("urdf") / "hand15" / "paradigmatic_hand_dh.csv"
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            rows.append(
+                DHRow(
+                    finger=r["finger"],
+                    joint=r["joint"],
+                    alpha=float(r["alpha_rad"]),
+                    a=float(r["a_mm"]) * 1e-3 * scale,
+                    theta=float(r["theta_rad"]),
+                    d=float(r["d_mm"]) * 1e-3 * scale,
+                    base=tuple(
+                        float(r[k]) * 1e-3 * scale for k in ("base_x_mm", "base_y_mm", "base_z_mm")
+                    ),
+                )
+            )
+    return rows
+
+
+def rot_x(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def translation(x: float, y: float, z: float) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+def dh_matrix(alpha: float, a: float, theta: float, d: float) -> np.ndarray:
+    """Classic DH transform H = Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    return rot_z(theta) @ translation(0, 0, d) @ translation(a, 0, 0) @ rot_x(alpha)
+
+
+def finger_base(row: DHRow) -> np.ndarray:
+    base = np.eye(4)
+    base[:3, :3] = BASE_ROTATION
+    base[:3, 3] = row.base
+    return base
+
+
+def dh_forward(rows: list[DHRow], q: dict[str, float]) -> dict[str, np.ndarray]:
+    """Reference DH forward kinematics: palm_from_frame_i for every joint's frame i.
+
+    ``q`` maps joint names to angles (all 20 joints). Returns the frame at the end of
+    each DH row (frame i), keyed by joint name; the last row's frame is the fingertip.
+    """
+    out: dict[str, np.ndarray] = {}
+    for finger in FINGERS:
+        chain = [r for r in rows if r.finger == finger]
+        t = finger_base(chain[0])
+        for r in chain:
+            t = t @ dh_matrix(r.alpha, r.a, r.theta + q.get(r.joint, 0.0), r.d)
+            out[r.joint] = t
+    return out
+
+
+def _rpy(rotation: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) of a rotation matrix."""
+    r = rotation
+    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
+    if math.isclose(abs(pitch), math.pi / 2, abs_tol=1e-12):
+        roll = 0.0
+        yaw = math.atan2(-r[0, 1], r[1, 1])
+    else:
+        roll = math.atan2(r[2, 1], r[2, 2])
+        yaw = math.atan2(r[1, 0], r[0, 0])
+    return roll, pitch, yaw
+
+
+def _num(x: float) -> str:
+    if abs(x) < 1e-15:
+        x = 0.0
+    return repr(float(x))
+
+
+def _origin(t: np.ndarray) -> str:
+    xyz = " ".join(_num(v) for v in t[:3, 3])
+    rpy = " ".join(_num(v) for v in _rpy(t[:3, :3]))
+    return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
+
+
+def _capsule_inertial(length: float, radius: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre and diagonal inertia of a capsule along +x from 0 to ``length``."""
+    mass = PHALANX_DENSITY * (math.pi * radius**2 * length + 4.0 / 3.0 * math.pi * radius**3)
+    mass = max(mass, MIN_LINK_MASS)
+    full = length + 2 * radius  # treated as a solid cylinder of the capsule's length
+    i_axial = 0.5 * mass * radius**2
+    i_trans = mass * (3 * radius**2 + full**2) / 12.0
+    return mass, np.array([length / 2, 0.0, 0.0]), np.array([i_axial, i_trans, i_trans])
+
+
+def _inertial_xml(mass: float, centre: np.ndarray, diag: np.ndarray, indent: str) -> str:
+    c = " ".join(_num(v) for v in centre)
+    return (
+        f"{indent}<inertial>\n"
+        f'{indent}  <origin xyz="{c}" rpy="0 0 0"/>\n'
+        f'{indent}  <mass value="{_num(mass)}"/>\n'
+        f'{indent}  <inertia ixx="{_num(diag[0])}" ixy="0" ixz="0" iyy="{_num(diag[1])}" '
+        f'iyz="0" izz="{_num(diag[2])}"/>\n'
+        f"{indent}</inertial>\n"
+    )
+
+
+def _capsule_xml(length: float, radius: float, indent: str, colour: str) -> str:
+    """Visual + collision capsule along +x from 0 to length (URDF capsules are along z)."""
+    centre = f'<origin xyz="{_num(length / 2)} 0 0" rpy="0 {_num(math.pi / 2)} 0"/>'
+    geom = f'<capsule radius="{_num(radius)}" length="{_num(length)}"/>'
+    return (
+        f"{indent}<visual>\n{indent}  {centre}\n{indent}  <geometry>{geom}</geometry>\n"
+        f'{indent}  <material name="{colour}"/>\n{indent}</visual>\n'
+        f"{indent}<collision>\n{indent}  {centre}\n{indent}  <geometry>{geom}</geometry>\n"
+        f"{indent}</collision>\n"
+    )
+
+
+def _frame_link(name: str) -> str:
+    """A massless marker frame; a tiny inertial keeps PyBullet from assigning 1 kg."""
+    body = _inertial_xml(FRAME_MASS, np.zeros(3), np.full(3, 1e-9), "    ")
+    return f'  <link name="{name}">\n{body}  </link>\n'
+
+
+def joint_limits(joint: str) -> tuple[float, float]:
+    if joint in LIMITS:
+        return LIMITS[joint]
+    if joint.endswith("_mcp"):
+        return MCP_LIMITS
+    if joint.endswith("_pip"):
+        return PIP_LIMITS
+    if joint.endswith("_dip"):
+        return (PIP_LIMITS[0] * DIP_RATIO, PIP_LIMITS[1] * DIP_RATIO)
+    raise KeyError(joint)
+
+
+#: Keypoint name -> (parent link, xyz in the link frame, outward pad normal in the link frame)
+def keypoint_frames(rows: list[DHRow]) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """The seven key parts of seed 004's simplified model as fixed frames.
+
+    Fingertip pads sit on the palmar side of the distal phalanx at its tip: in the
+    distal link frame (x along the phalanx, z the flexion axis) the flexion direction
+    is +y, so the pad is at (a_4, r, 0) with outward normal +y. This holds for the
+    thumb too (a test checks that the thumb pad faces the finger pads at the mean
+    posture). The palm keypoints lie on the palmar face (normal -z).
+    """
+    out: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
+    for finger in FINGERS:
+        last = [r for r in rows if r.finger == finger][-1]
+        radius = CAPSULE_RADIUS[finger]
+        out[f"{finger}_tip"] = (
+            f"{last.joint}_link",
+            np.array([last.a, radius, 0.0]),
+            np.array([0.0, 1.0, 0.0]),
+        )
+    base_y = max(r.base[1] for r in rows)
+    palm_z = -PALM_THICKNESS / 2
+    out["palm_centre"] = (
+        "palm",
+        np.array([0.0, 0.45 * base_y, palm_z]),
+        np.array([0.0, 0.0, -1.0]),
+    )
+    out["palm_forward"] = (
+        "palm",
+        np.array([0.0, 0.85 * base_y, palm_z]),
+        np.array([0.0, 0.0, -1.0]),
+    )
+    return out
+
+
+def _frame_with_z(normal: np.ndarray) -> np.ndarray:
+    """A rotation whose z axis is ``normal`` (keypoint frames carry the normal as +z)."""
+    z = normal / np.linalg.norm(normal)
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def build_urdf(scale: float = SCALE) -> str:
+    """Return the URDF text of hand15."""
+    rows = read_dh_table(scale=scale)
+    base_y = max(r.base[1] for r in rows)
+    out = [
+        '<?xml version="1.0"?>\n',
+        "<!-- Generated by `python -m handsim.urdf_build` from paradigmatic_hand_dh.csv "
+        f"(SynGrasp paradigmatic hand), scale {scale}. Do not edit by hand. -->\n",
+        '<robot name="hand15">\n',
+        '  <material name="skin"><color rgba="0.87 0.72 0.60 1"/></material>\n',
+        '  <material name="palm"><color rgba="0.80 0.64 0.52 1"/></material>\n',
+        '  <material name="marker"><color rgba="0.9 0.1 0.1 1"/></material>\n',
+    ]
+    # Palm: a box from the wrist origin to the finger bases, plus a thenar capsule
+    # towards the thumb base.
+    palm_len = base_y
+    thumb_row = next(r for r in rows if r.finger == "thumb")
+    thenar_a = np.array([-0.5 * PALM_HALF_WIDTH, 0.25 * base_y, 0.0])
+    thenar_b = np.array(thumb_row.base) * np.array([0.85, 0.9, 1.0])
+    thenar_vec = thenar_b - thenar_a
+    thenar_len = float(np.linalg.norm(thenar_vec))
+    thenar_mid = (thenar_a + thenar_b) / 2
+    thenar_yaw = math.atan2(thenar_vec[1], thenar_vec[0])
+    thenar_r = 0.5 * PALM_THICKNESS
+    box_i = (
+        PALM_MASS
+        / 12.0
+        * np.array(
+            [
+                palm_len**2 + PALM_THICKNESS**2,
+                (2 * PALM_HALF_WIDTH) ** 2 + PALM_THICKNESS**2,
+                (2 * PALM_HALF_WIDTH) ** 2 + palm_len**2,
+            ]
+        )
+    )
+    box_origin = f'<origin xyz="0 {_num(palm_len / 2)} 0" rpy="0 0 0"/>'
+    box_geom = f'<box size="{_num(2 * PALM_HALF_WIDTH)} {_num(palm_len)} {_num(PALM_THICKNESS)}"/>'
+    thenar_origin = (
+        f'<origin xyz="{" ".join(_num(v) for v in thenar_mid)}" '
+        f'rpy="0 {_num(math.pi / 2)} {_num(thenar_yaw)}"/>'
+    )
+    thenar_geom = f'<capsule radius="{_num(thenar_r)}" length="{_num(thenar_len)}"/>'
+    out.append('  <link name="palm">\n')
+    out.append(_inertial_xml(PALM_MASS, np.array([0.0, palm_len / 2, 0.0]), box_i, "    "))
+    for tag in ("visual", "collision"):
+        mat = '\n      <material name="palm"/>' if tag == "visual" else ""
+        out.append(
+            f"    <{tag}>\n      {box_origin}\n      <geometry>{box_geom}</geometry>{mat}\n"
+            f"    </{tag}>\n"
+        )
+        out.append(
+            f"    <{tag}>\n      {thenar_origin}\n      <geometry>{thenar_geom}</geometry>{mat}\n"
+            f"    </{tag}>\n"
+        )
+    out.append("  </link>\n")
+
+    for finger in FINGERS:
+        chain = [r for r in rows if r.finger == finger]
+        parent = "palm"
+        offset = finger_base(chain[0])
+        radius = CAPSULE_RADIUS[finger]
+        for r in chain:
+            link = f"{r.joint}_link"
+            lo, hi = joint_limits(r.joint)
+            origin = offset @ rot_z(r.theta)
+            out.append(f'  <joint name="{r.joint}" type="revolute">\n')
+            out.append(f'    <parent link="{parent}"/>\n    <child link="{link}"/>\n')
+            out.append(f"    {_origin(origin)}\n")
+            out.append('    <axis xyz="0 0 1"/>\n')
+            out.append(
+                f'    <limit lower="{_num(lo)}" upper="{_num(hi)}" effort="{_num(JOINT_EFFORT)}" '
+                f'velocity="{_num(JOINT_VELOCITY)}"/>\n'
+            )
+            out.append('    <dynamics damping="0.01" friction="0.0"/>\n')
+            if r.joint.endswith("_dip"):
+                pip = r.joint.replace("_dip", "_pip")
+                out.append(
+                    f'    <mimic joint="{pip}" multiplier="{_num(DIP_RATIO)}" offset="0"/>\n'
+                )
+            out.append("  </joint>\n")
+            length = math.hypot(r.a, r.d)
+            mass, centre, diag = _capsule_inertial(length, radius)
+            out.append(f'  <link name="{link}">\n')
+            out.append(_inertial_xml(mass, centre, diag, "    "))
+            if length > 0:
+                out.append(_capsule_xml(length, radius, "    ", "skin"))
+            out.append("  </link>\n")
+            parent = link
+            offset = translation(0, 0, r.d) @ translation(r.a, 0, 0) @ rot_x(r.alpha)
+        # DH fingertip frame (end of the last row), as a fixed child.
+        out.append(f'  <joint name="{finger}_dh_tip_joint" type="fixed">\n')
+        out.append(f'    <parent link="{parent}"/>\n    <child link="{finger}_dh_tip"/>\n')
+        out.append(f"    {_origin(offset)}\n  </joint>\n")
+        out.append(_frame_link(f"{finger}_dh_tip"))
+
+    # Keypoints: fixed frames whose +z axis is the outward pad normal.
+    for name, (parent, xyz, normal) in keypoint_frames(rows).items():
+        t = np.eye(4)
+        t[:3, :3] = _frame_with_z(normal)
+        t[:3, 3] = xyz
+        out.append(f'  <joint name="{name}_joint" type="fixed">\n')
+        out.append(f'    <parent link="{parent}"/>\n    <child link="{name}"/>\n')
+        out.append(f"    {_origin(t)}\n  </joint>\n")
+        out.append(_frame_link(name))
+    out.append("</robot>\n")
+    return "".join(out)
+
+
+def urdf_path() -> Path:
+    return asset_dir("urdf") / "hand15" / "hand15.urdf"
+
+
+POSES_HEADER = """\
+# Named postures of hand15 (rad) in the 15 independent coordinates (DIP = 2/3 PIP).
+# Generated by `python -m handsim.urdf_build` (build_poses); do not edit by hand.
+# mean  : SynGrasp's mean posture q-bar (qm.mat), the centre of the synergy space.
+# open  : fingers extended (MCP, PIP 0.05 rad), mild spread, thumb at q-bar + 1.5 z1.
+# power : q-bar - 1.0 along the first synergy (clipped to the limits).
+# pinch : q-bar with thumb and index solved so that their pads face each other 20 mm
+#         apart (scipy L-BFGS-B from 8 seeded starts).
+"""
+
+
+def build_poses() -> str:
+    """Return the text of ``poses.toml`` (computed from the synergy data and the URDF)."""
+    from scipy.optimize import minimize
+
+    from handsim.hand import Hand
+    from handsim.synergy import santello
+
+    hand = Hand(urdf_path())
+    basis = santello(15, hand)
+    qm, s1 = basis.mean, basis.S[:, 0]
+    names = hand.joint_names
+    open_q = qm + 1.5 * s1
+    spread = {"index_abd": 0.2, "ring_abd": -0.15, "little_abd": -0.3}
+    for i, n in enumerate(names):
+        if n.endswith(("_mcp", "_pip")):
+            open_q[i] = 0.05
+        open_q[i] = spread.get(n, open_q[i])
+    open_q = np.clip(open_q, hand.lower, hand.upper)
+    power = np.clip(qm - 1.0 * s1, hand.lower, hand.upper)
+
+    free = [
+        names.index(n)
+        for n in ("thumb_1", "thumb_2", "thumb_3", "thumb_4", "index_mcp", "index_pip")
+    ]
+
+    def cost(x: np.ndarray) -> float:
+        q = qm.copy()
+        q[free] = x
+        pos, nrm = hand.keypoints(q)
+        d = pos[1] - pos[0]
+        gap = float(np.linalg.norm(d))
+        return (gap - 0.02) ** 2 * 1e4 + (1 - nrm[0] @ d / gap) + (1 + nrm[1] @ d / gap)
+
+    lo, hi = hand.lower[free], hand.upper[free]
+    rng = np.random.default_rng(0)
+    starts = [np.clip(qm[free] + rng.normal(0, 0.3, len(free)), lo, hi) for _ in range(8)]
+    best = min(
+        (
+            minimize(cost, x0, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)))
+            for x0 in starts
+        ),
+        key=lambda r: r.fun,
+    )
+    pinch = qm.copy()
+    pinch[free] = best.x
+
+    out = [POSES_HEADER]
+    for label, q in (("open", open_q), ("mean", qm), ("power", power), ("pinch", pinch)):
+        out.append(f"\n[poses.{label}]\n")
+        out.extend(f"{n} = {v:.4f}\n" for n, v in zip(names, q, strict=True))
+    return "".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Rewrite hand15.urdf, then poses.toml (which depends on the URDF's kinematics)."""
+    folder = Path(argv[0]) if argv else urdf_path().parent
+    (folder / "hand15.urdf").write_text(build_urdf())
+    (folder / "poses.toml").write_text(build_poses())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,1 @@
+"""Grasp planners behind one small estimator-style interface (see docs/architecture.md)."""
