@@ -1,0 +1,76 @@
+"""``handsim demo SPEC --out DIR``: plan (or read) a grasp, simulate it, write frames + GIF."""
+
+from __future__ import annotations
+
+import logging
+
+from handsim.errors import HandsimError
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "demo",
+        help="simulate one grasp and write PNG frames, a GIF and result.json",
+        description="Render a grasp execution. Without --grasp the grasp comes from "
+        "--planner; while no planner registry exists (planners.get) a built-in heuristic "
+        "power grasp is used and logged.",
+    )
+    parser.add_argument("object", help="object spec (ycb:055_baseball, sphere:55:58)")
+    parser.add_argument("--planner", default="synergy")
+    parser.add_argument("--grasp", default=None, help="grasps.json; its first grasp is used")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--size", default="320x240", help="WIDTHxHEIGHT, up to 1280x960")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--protocol", default="disturb", choices=["disturb", "lift"])
+    parser.add_argument("--renderer", default="tiny", choices=["tiny", "egl"])
+    parser.set_defaults(func=run)
+
+
+def _plan(hand, obj, planner: str, seed: int):
+    try:
+        import planners
+
+        get = getattr(planners, "get", None)
+    except ImportError:
+        get = None
+    if get is not None:
+        grasps = get(planner).plan(hand, obj, 1, seed)
+        if not grasps:
+            raise HandsimError(f"planner {planner!r} found no grasp for this object")
+        return grasps[0]
+    from handsim.sim.heuristic import power_grasp
+
+    log.warning(
+        "planners.get is not available: using the built-in heuristic power grasp "
+        "instead of planner %r",
+        planner,
+    )
+    return power_grasp(hand, obj)
+
+
+def run(args) -> int:
+    from handsim.hand import load_hand
+    from handsim.sim.bodies import resolve_object
+    from handsim.sim.demo import parse_size, run_demo
+    from handsim.sim.grasp_io import read_grasps
+
+    size = parse_size(args.size)
+    hand = load_hand("hand15")
+    obj = resolve_object(args.object)
+    grasp = read_grasps(args.grasp)[0] if args.grasp else _plan(hand, obj, args.planner, args.seed)
+    out = run_demo(
+        hand,
+        obj,
+        grasp,
+        args.out,
+        protocol=args.protocol,
+        size=size,
+        seed=args.seed,
+        renderer=args.renderer,
+        object_spec=args.object,
+    )
+    r = out.result
+    print(f"{len(out.frames)} frames, {out.gif}, success={r.success} {r.reason}".rstrip())
+    return 0

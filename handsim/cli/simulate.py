@@ -1,0 +1,67 @@
+"""``handsim simulate grasps.json [--protocol disturb|lift]``: validate grasps, print a table."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+from handsim.errors import HandsimError
+
+log = logging.getLogger(__name__)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="validate grasps from a grasps.json file in PyBullet",
+        description="Simulate each grasp of a grasps.json file (schema in docs/simulation.md) "
+        "and print one row per grasp.",
+    )
+    parser.add_argument("grasps", help="grasps.json")
+    parser.add_argument("--protocol", default="disturb", choices=["disturb", "lift"])
+    parser.add_argument(
+        "--object",
+        default=None,
+        help="object spec for grasps without one (e.g. ycb:055_baseball, "
+        "sphere:55:58 = diameter mm, mass g)",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, help="also write the results to this file")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from handsim.hand import load_hand
+    from handsim.sim.bodies import resolve_object
+    from handsim.sim.grasp_io import read_grasps
+    from handsim.sim.validate import validate
+
+    grasps = read_grasps(args.grasps)
+    hand = load_hand("hand15")
+    cache: dict[str, object] = {}
+    rows = []
+    header = (
+        f"{'#':>3} {'object':<18} {'success':<7} {'status':<8} {'max_disp_mm':>11} "
+        f"{'max_rot_deg':>11} {'contacts':>8} {'wall_s':>7}  reason"
+    )
+    print(header)
+    for i, grasp in enumerate(grasps):
+        spec = grasp.object_spec or args.object
+        if not spec:
+            raise HandsimError(f"grasp {i} has no object; pass --object SPEC")
+        if spec not in cache:
+            cache[spec] = resolve_object(spec)
+        r = validate(hand, cache[spec], grasp, protocol=args.protocol, seed=args.seed)
+        disp = max(r.displacement_mm.values(), default=float("nan"))
+        rot = max(r.rotation_deg.values(), default=float("nan"))
+        print(
+            f"{i:>3} {spec[:18]:<18} {r.success!s:<7} {r.status:<8} {disp:>11.1f} "
+            f"{rot:>11.1f} {r.n_contacts:>8} {r.wall_time_s:>7.2f}  {r.reason}"
+        )
+        rows.append({"index": i, "object": spec, **r.to_dict()})
+    n_ok = sum(row["success"] for row in rows)
+    print(f"{n_ok}/{len(rows)} grasps succeeded ({args.protocol})")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    return 0

@@ -1,0 +1,191 @@
+"""Simulation parameters: one frozen dataclass, every default documented.
+
+All values are SI (s, m, kg, N, N·m, rad); the few thresholds quoted in mm or
+degrees say so in their names. See docs/simulation.md for why each default was
+chosen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from types import MappingProxyType
+
+from handsim.config import DEFAULT_MU, GRAVITY
+from handsim.errors import HandsimError
+
+#: Torque cap (N·m) per joint class, matched to the joint name's suffix/prefix.
+#: A phalanx of ~40 mm with a 0.4 N·m cap presses ~5-10 N at its pad: a firm
+#: human-like grip on a 0.1-0.5 kg object, far below PyBullet's default 100000.
+DEFAULT_TORQUE_CAPS = MappingProxyType(
+    {
+        "thumb_1": 0.8,
+        "thumb_2": 0.8,
+        "thumb_3": 0.6,
+        "thumb_4": 0.4,
+        "abd": 0.3,
+        "mcp": 0.6,
+        "pip": 0.4,
+        "dip": 0.3,
+    }
+)
+
+
+def torque_cap(joint: str, caps=DEFAULT_TORQUE_CAPS) -> float:
+    """The cap (N·m) for a joint name: an exact key first, then its ``_suffix``."""
+    if joint in caps:
+        return float(caps[joint])
+    suffix = joint.rsplit("_", 1)[-1]
+    if suffix in caps:
+        return float(caps[suffix])
+    raise HandsimError(f"torque_caps has no entry for joint {joint!r} (keys {sorted(caps)})")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Engine, actuation and protocol parameters.
+
+    Engine
+    ------
+    dt : time step (s), 1/240 (PyBullet's default, the rate its contact ERP is tuned for).
+    solver_iterations : constraint solver iterations per step (≥ 100 for stiff
+        multi-finger contact; PyBullet's default 50 lets pads sink and jitter).
+    mu : tangential (lateral) friction of hand-object and table-object contacts, the
+        same μ the grasp analysis uses (handsim.config.DEFAULT_MU); None uses the
+        object's own ``friction``.
+    spinning_friction : torsional friction coefficient (m), small: a soft-finger-like
+        resistance to spinning about the contact normal.
+    rolling_friction : rolling resistance (m), 0.
+    gravity : magnitude (m/s²) along −z of the world where a protocol turns it on.
+
+    Hand
+    ----
+    constraint_max_force : maxForce (N) of the JOINT_FIXED constraint holding the
+        floating palm; ~100× the hand's weight (0.47 kg · g ≈ 4.6 N).
+    torque_caps : per-joint caps (N·m), see :data:`DEFAULT_TORQUE_CAPS`.
+    position_gain, velocity_gain : PyBullet POSITION_CONTROL gains (Kp, Kd).
+    dip_position_gain : Kp of the DIPs, which track 2/3 · measured PIP each step.
+    self_collision : collide the hand's links with each other (parents excluded).
+    contact_stiffness, contact_damping : optional compliant hand contacts (N/m,
+        N·s/m) on every hand link; 0 (default) keeps PyBullet's rigid contacts (a
+        3e4 N/m pad spring was tried and held the test grasps worse).
+    coupling_slack : how far (rad, in DIP terms) a PIP target may lead the measured
+        DIP: each step the DIP target is 2/3 of the measured PIP, and the PIP target
+        is kept within ±slack/(2/3) of 3/2 · measured DIP. (A JOINT_GEAR was tried
+        and rejected: its axis convention depends on the link frames and it coupled
+        the index and middle fingers with the wrong sign.)
+
+    Execution
+    ---------
+    pregrasp_backoff : when a grasp has no pre-grasp pose, start this far (m) behind
+        the planned palm along the palm normal (+z of the palm frame).
+    approach_time, close_time, squeeze_time, settle_time : durations (s) of moving
+        to the planned pose, closing the fingers to the planned q, ramping the
+        squeeze in, and letting the grip settle.
+    squeeze_rad : the squeeze: the targets move past the planned q along the
+        closing direction (−S[:, 0], the first synergy, normalised so its largest
+        joint component is 1) by this angle (rad) at the joint that moves most.
+        Blocked joints then press with their torque cap.
+    pose_noise_m, pose_noise_rad : std of a random perturbation of the planned
+        palm pose drawn from ``seed`` (0 by default: validation is deterministic).
+
+    Protocols
+    ---------
+    disturb_time : duration (s) of each of the six 1-g disturbances.
+    disturb_accel : acceleration (m/s²) of each disturbance (one g).
+    max_displacement_mm, max_rotation_deg : success thresholds of ``disturb``.
+    max_planned_penetration_mm : a grasp whose planned pose penetrates the object
+        deeper fails without simulation.
+    lift_height, lift_time, hold_time : ``lift`` raises the palm by lift_height (m) in
+        lift_time (s) and holds for hold_time (s).
+    shake_amplitude, shake_period, shake_cycles : then shakes ±amplitude (m) along
+        world x and y, shake_cycles cycles of shake_period (s) each.
+    max_lift_drift_mm : success threshold of ``lift`` (object drift in the palm frame).
+    """
+
+    dt: float = 1.0 / 240.0
+    solver_iterations: int = 100
+    mu: float | None = DEFAULT_MU
+    spinning_friction: float = 0.002
+    rolling_friction: float = 0.0
+    gravity: float = GRAVITY
+
+    constraint_max_force: float = 500.0
+    torque_caps: MappingProxyType = field(default_factory=lambda: DEFAULT_TORQUE_CAPS)
+    position_gain: float = 0.3
+    dip_position_gain: float = 0.3
+    velocity_gain: float = 1.0
+    self_collision: bool = True
+    coupling_slack: float = 0.02
+    contact_stiffness: float = 0.0
+    contact_damping: float = 100.0
+
+    pregrasp_backoff: float = 0.06
+    approach_time: float = 0.25
+    close_time: float = 0.35
+    squeeze_time: float = 0.15
+    settle_time: float = 0.1
+    squeeze_rad: float = 0.3
+    pose_noise_m: float = 0.0
+    pose_noise_rad: float = 0.0
+
+    disturb_time: float = 1.0
+    disturb_accel: float = GRAVITY
+    max_displacement_mm: float = 50.0
+    max_rotation_deg: float = 15.0
+    max_planned_penetration_mm: float = 10.0
+
+    lift_height: float = 0.15
+    lift_time: float = 1.0
+    hold_time: float = 1.0
+    shake_amplitude: float = 0.02
+    shake_period: float = 0.5
+    shake_cycles: int = 1
+    max_lift_drift_mm: float = 20.0
+
+    def __post_init__(self) -> None:
+        positive = ("dt", "gravity", "constraint_max_force", "close_time", "disturb_time")
+        for name in positive:
+            value = getattr(self, name)
+            if not value > 0:
+                raise HandsimError(f"{name} must be > 0, got {value!r}")
+        if self.mu is not None and not self.mu >= 0:
+            raise HandsimError(f"mu must be >= 0 or None, got {self.mu!r}")
+        nonneg = (
+            "spinning_friction",
+            "rolling_friction",
+            "approach_time",
+            "squeeze_time",
+            "settle_time",
+            "squeeze_rad",
+            "pose_noise_m",
+            "pose_noise_rad",
+            "pregrasp_backoff",
+            "lift_time",
+            "hold_time",
+            "shake_amplitude",
+        )
+        for name in nonneg:
+            value = getattr(self, name)
+            if not value >= 0:
+                raise HandsimError(f"{name} must be >= 0, got {value!r}")
+        if not (isinstance(self.solver_iterations, int) and self.solver_iterations >= 1):
+            raise HandsimError(
+                f"solver_iterations must be a positive integer, got {self.solver_iterations!r}"
+            )
+        for key, value in dict(self.torque_caps).items():
+            if not 0 < float(value) <= 10.0:
+                raise HandsimError(f"torque_caps[{key!r}] must be in (0, 10] N·m, got {value!r}")
+        object.__setattr__(self, "torque_caps", MappingProxyType(dict(self.torque_caps)))
+
+    def replace(self, **changes) -> SimConfig:
+        """A copy with some fields changed (names checked)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise HandsimError(f"unknown SimConfig fields {unknown}; known: {sorted(known)}")
+        return replace(self, **changes)
+
+    def steps(self, seconds: float) -> int:
+        """Number of steps covering ``seconds`` (at least one for a positive duration)."""
+        n = round(seconds / self.dt)
+        return max(n, 1) if seconds > 0 else 0

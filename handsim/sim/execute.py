@@ -1,0 +1,166 @@
+"""Executing a grasp in a World: pre-grasp, approach, close, squeeze.
+
+The stages are plain functions over a :class:`~handsim.sim.world.World`; each
+step can be observed (for rendering) through an ``observer`` callable receiving a
+:class:`StepEvent`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from handsim.errors import HandsimError
+from handsim.hand import Hand
+from handsim.sim.world import SimHand, SimObject, SimulationError, World
+from handsim.synergy import SynergyBasis, santello
+
+
+@dataclass(frozen=True)
+class StepEvent:
+    """One simulated step of a named stage (``index`` of ``n`` steps, 0-based)."""
+
+    stage: str
+    index: int
+    n: int
+    world: World
+    hand: SimHand
+    obj: SimObject
+
+
+Observer = Callable[[StepEvent], None]
+
+
+class Monitor:
+    """Per-step bookkeeping: deepest hand-object penetration and NaN detection."""
+
+    def __init__(self, world: World, sim_hand: SimHand, sim_obj: SimObject):
+        self.world, self.hand, self.obj = world, sim_hand, sim_obj
+        self.max_penetration = 0.0
+
+    def check(self) -> None:
+        contacts = self.world.contacts(self.hand, self.obj)
+        if contacts:
+            deepest = -min(c.distance for c in contacts)
+            self.max_penetration = max(self.max_penetration, deepest)
+        pos = self.obj.pose()[:3, 3]
+        if not np.all(np.isfinite(pos)):
+            raise SimulationError("object pose became NaN")
+
+
+def run_stage(
+    world: World,
+    sim_hand: SimHand,
+    sim_obj: SimObject,
+    stage: str,
+    seconds: float,
+    update: Callable[[float], None] | None = None,
+    force: Callable[[float], np.ndarray] | None = None,
+    monitor: Monitor | None = None,
+    observer: Observer | None = None,
+) -> None:
+    """Simulate ``seconds``; before each step ``update(s)`` and ``force(s)`` get the
+    stage progress ``s`` in (0, 1] (targets, palm motion, external force on the object)."""
+    n = world.config.steps(seconds)
+    for i in range(n):
+        s = (i + 1) / n
+        if update is not None:
+            update(s)
+        if force is not None:
+            f = force(s)
+            world.step(1, before_step=lambda _i, f=f: sim_obj.apply_force(f))
+        else:
+            world.step(1)
+        if monitor is not None:
+            monitor.check()
+        if observer is not None:
+            observer(StepEvent(stage, i, n, world, sim_hand, sim_obj))
+
+
+def smooth(s: float) -> float:
+    """Smoothstep 3s² − 2s³: zero velocity at both ends of a motion."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Pose between ``a`` (s=0) and ``b`` (s=1): linear position, slerp rotation."""
+    out = np.eye(4)
+    out[:3, 3] = (1 - s) * a[:3, 3] + s * b[:3, 3]
+    rots = Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]]))
+    out[:3, :3] = Slerp([0.0, 1.0], rots)(s).as_matrix()
+    return out
+
+
+def planned_posture(hand: Hand, grasp, basis: SynergyBasis | None = None) -> np.ndarray:
+    """The grasp's joint posture (15,): ``basis.to_joints(z)`` when ``z`` is given
+    (Santello's first k synergies by default), else ``grasp.q``."""
+    z = np.asarray(grasp.z if grasp.z is not None else [], dtype=float).reshape(-1)
+    if z.size:
+        if basis is None:
+            if z.size > 15:
+                raise HandsimError(f"grasp.z must have at most 15 values, got {z.size}")
+            basis = santello(z.size, hand)
+        q, _ = basis.to_joints(z)
+        return np.asarray(q, dtype=float)
+    return hand.check_q(grasp.q, "grasp.q")[0]
+
+
+def closing_direction(hand: Hand, basis: SynergyBasis | None = None) -> np.ndarray:
+    """(15,) the first synergy's closing direction −S[:, 0], scaled to max |d| = 1."""
+    basis = basis if basis is not None else santello(1, hand)
+    d = -np.asarray(basis.S[:, 0], dtype=float)
+    return d / np.abs(d).max()
+
+
+def squeeze_posture(hand: Hand, q: np.ndarray, squeeze_rad: float, basis=None) -> np.ndarray:
+    """Targets past ``q`` along the closing direction, clipped to the joint limits."""
+    q_sq = np.asarray(q, float) + squeeze_rad * closing_direction(hand, basis)
+    return np.clip(q_sq, hand.lower, hand.upper)
+
+
+def pregrasp_pose(grasp, world_from_object: np.ndarray, backoff: float) -> np.ndarray:
+    """world_from_pregrasp: the grasp's own, or the planned pose backed off along +z_palm."""
+    if grasp.world_from_pregrasp is not None:
+        return world_from_object @ np.asarray(grasp.world_from_pregrasp, dtype=float)
+    back = np.eye(4)
+    back[2, 3] = backoff
+    return world_from_object @ np.asarray(grasp.world_from_palm, dtype=float) @ back
+
+
+def execute_grasp(
+    world: World,
+    sim_hand: SimHand,
+    sim_obj: SimObject,
+    world_from_pregrasp: np.ndarray,
+    world_from_palm: np.ndarray,
+    q_pre: np.ndarray,
+    q_plan: np.ndarray,
+    q_squeeze: np.ndarray,
+    monitor: Monitor | None = None,
+    observer: Observer | None = None,
+) -> None:
+    """Pre-grasp → approach → close to ``q_plan`` → squeeze to ``q_squeeze`` → settle."""
+    cfg = world.config
+    sim_hand.teleport(world_from_pregrasp, q_pre)
+    kw = {"monitor": monitor, "observer": observer}
+    run_stage(world, sim_hand, sim_obj, "pregrasp", 2 * cfg.dt, **kw)
+
+    def approach(s):
+        sim_hand.move(interpolate_pose(world_from_pregrasp, world_from_palm, smooth(s)))
+
+    run_stage(world, sim_hand, sim_obj, "approach", cfg.approach_time, approach, **kw)
+
+    def close(s):
+        sim_hand.set_target(q_pre + smooth(s) * (q_plan - q_pre))
+
+    run_stage(world, sim_hand, sim_obj, "close", cfg.close_time, close, **kw)
+
+    def squeeze(s):
+        sim_hand.set_target(q_plan + smooth(s) * (q_squeeze - q_plan))
+
+    run_stage(world, sim_hand, sim_obj, "squeeze", cfg.squeeze_time, squeeze, **kw)
+    run_stage(world, sim_hand, sim_obj, "settle", cfg.settle_time, **kw)

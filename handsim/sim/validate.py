@@ -1,0 +1,311 @@
+"""Validating a grasp in physics: the ``disturb`` and ``lift`` protocols, and SimResult.
+
+``disturb`` (default, after DexGraspBench): the object floats free with gravity off
+while the hand closes; then an external acceleration of one g is applied along +x,
+−x, +y, −y, +z, −z in turn, each for ``disturb_time`` from the same closed state.
+Success: in every direction the object moves less than 5 cm and rotates less than
+15° relative to the palm. A grasp whose planned pose penetrates the object more than
+1 cm fails without simulation.
+
+``lift``: the object rests on a table (gravity on), the hand approaches, closes,
+lifts 15 cm in 1 s, holds 1 s and shakes ±2 cm along x and y; success: the object's
+drift in the palm frame stays below 2 cm.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pybullet as p
+
+from handsim.hand import Hand
+from handsim.sim.bodies import object_bounds
+from handsim.sim.config import SimConfig
+from handsim.sim.execute import (
+    Monitor,
+    Observer,
+    execute_grasp,
+    interpolate_pose,
+    planned_posture,
+    pregrasp_pose,
+    run_stage,
+    smooth,
+    squeeze_posture,
+)
+from handsim.sim.world import SimHand, SimObject, SimulationError, World, _inv
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS = ("disturb", "lift")
+
+#: The six disturbance directions of ``disturb`` (world frame = object frame), in order.
+DIRECTIONS = {
+    "+x": (1.0, 0.0, 0.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+    "+z": (0.0, 0.0, 1.0),
+    "-z": (0.0, 0.0, -1.0),
+}
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Outcome of one simulated grasp.
+
+    status : "ok" (simulated; see ``success``), "rejected" (planned pose penetrates,
+        not simulated) or "error" (PyBullet or NaN failure; ``reason`` says which).
+    displacement_mm, rotation_deg : per disturbance direction (``disturb``) or per
+        phase "lift", "hold", "shake" (``lift``): the object's motion relative to the
+        palm from the closed state.
+    n_contacts, contact_links : hand-object contact points and the links touching,
+        at the start of the hold (after closing and settling).
+    planned_penetration_mm : deepest penetration of the planned pose (no dynamics).
+    max_penetration_mm : deepest hand-object penetration seen during the simulation.
+    coupling_error_rad : max |dip − 2/3·pip| while approaching and closing (up to the hold).
+    coupling_error_hold_rad : the same over the whole run, disturbances or lift included
+        (contacts that chatter under load can jolt a distal phalanx).
+    """
+
+    success: bool
+    status: str
+    reason: str
+    protocol: str
+    displacement_mm: dict[str, float] = field(default_factory=dict)
+    rotation_deg: dict[str, float] = field(default_factory=dict)
+    n_contacts: int = 0
+    contact_links: tuple[str, ...] = ()
+    planned_penetration_mm: float = 0.0
+    max_penetration_mm: float = 0.0
+    coupling_error_rad: float = 0.0
+    coupling_error_hold_rad: float = 0.0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["contact_links"] = list(self.contact_links)
+        return d
+
+
+def relative_motion(palm_from_obj0: np.ndarray, palm_from_obj1: np.ndarray) -> tuple[float, float]:
+    """(displacement mm, rotation deg) of the object between two palm-frame poses."""
+    disp = float(np.linalg.norm(palm_from_obj1[:3, 3] - palm_from_obj0[:3, 3])) * 1000.0
+    r = palm_from_obj0[:3, :3].T @ palm_from_obj1[:3, :3]
+    cos = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
+    return disp, float(np.degrees(np.arccos(cos)))
+
+
+def _palm_from_object(sim_hand: SimHand, sim_obj: SimObject) -> np.ndarray:
+    return _inv(sim_hand.palm_pose()) @ sim_obj.pose()
+
+
+def _perturb(world_from_palm: np.ndarray, cfg: SimConfig, seed: int) -> np.ndarray:
+    if cfg.pose_noise_m == 0 and cfg.pose_noise_rad == 0:
+        return world_from_palm
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    noise = np.eye(4)
+    noise[:3, 3] = rng.normal(0.0, cfg.pose_noise_m, 3)
+    noise[:3, :3] = Rotation.from_rotvec(rng.normal(0.0, cfg.pose_noise_rad, 3)).as_matrix()
+    return world_from_palm @ noise
+
+
+def validate(
+    hand: Hand,
+    obj,
+    grasp,
+    protocol: str = "disturb",
+    seed: int = 0,
+    config: SimConfig | None = None,
+    basis=None,
+    observer: Observer | None = None,
+) -> SimResult:
+    """Simulate ``grasp`` of ``obj`` and judge it (see the module docstring).
+
+    Parameters
+    ----------
+    grasp : a :class:`planners.grasp.Grasp` (pose in the object frame, COM at origin).
+    protocol : "disturb" or "lift".
+    seed : drives the optional pose noise of ``config`` (none by default).
+    basis : the SynergyBasis mapping ``grasp.z`` to joints (Santello's first k when None).
+    observer : called after every step with a StepEvent (rendering).
+    """
+    from handsim.errors import HandsimError
+
+    if protocol not in PROTOCOLS:
+        raise HandsimError(f"protocol must be one of {list(PROTOCOLS)}, got {protocol!r}")
+    cfg = config or SimConfig()
+    t0 = time.perf_counter()
+    q_plan = planned_posture(hand, grasp, basis)
+    planned = np.asarray(grasp.world_from_palm, dtype=float)
+    if planned.shape != (4, 4) or not np.all(np.isfinite(planned)):
+        raise HandsimError(f"grasp.world_from_palm must be a finite (4, 4), got {planned.shape}")
+    base = {"protocol": protocol, "seed": int(seed)}
+    try:
+        with World(cfg, gravity=(protocol == "lift")) as world:
+            if protocol == "lift":
+                table = 0.0
+                world.add_table(table)
+                world_from_object = np.eye(4)
+                world_from_object[2, 3] = table - object_bounds(obj)[0, 2] + 1e-4
+            else:
+                world_from_object = np.eye(4)
+            world_from_palm = _perturb(world_from_object @ planned, cfg, seed)
+            sim_obj = world.add_object(obj, world_from_object)
+            sim_hand = world.add_hand(hand, world_from_palm, q_plan)
+            planned_pen = world.penetration(sim_hand, sim_obj) * 1000.0
+            if planned_pen > cfg.max_planned_penetration_mm:
+                return SimResult(
+                    success=False,
+                    status="rejected",
+                    reason=f"planned pose penetrates the object by {planned_pen:.1f} mm "
+                    f"(> {cfg.max_planned_penetration_mm:g} mm)",
+                    planned_penetration_mm=planned_pen,
+                    wall_time_s=time.perf_counter() - t0,
+                    **base,
+                )
+            sim_obj.reset_pose(world_from_object)
+            q_pre = hand.pose("open")
+            world_from_pre = pregrasp_pose(grasp, world_from_object, cfg.pregrasp_backoff)
+            if cfg.pose_noise_m or cfg.pose_noise_rad:  # the approach moves with the noise
+                world_from_pre = (
+                    world_from_pre @ _inv(world_from_object @ planned) @ (world_from_palm)
+                )
+            monitor = Monitor(world, sim_hand, sim_obj)
+            q_sq = squeeze_posture(hand, q_plan, cfg.squeeze_rad, basis)
+            execute_grasp(
+                world,
+                sim_hand,
+                sim_obj,
+                world_from_pre,
+                world_from_palm,
+                q_pre,
+                q_plan,
+                q_sq,
+                monitor,
+                observer,
+            )
+            contacts = world.contacts(sim_hand, sim_obj)
+            closing_coupling = sim_hand.coupling_error_max
+            hold = {
+                "n_contacts": len(contacts),
+                "contact_links": tuple(sorted({c.link for c in contacts})),
+            }
+            run = _disturb if protocol == "disturb" else _lift
+            ok, reason, disp, rot = run(world, sim_hand, sim_obj, monitor, observer)
+            return SimResult(
+                success=ok,
+                status="ok",
+                reason=reason,
+                displacement_mm=disp,
+                rotation_deg=rot,
+                planned_penetration_mm=planned_pen,
+                max_penetration_mm=monitor.max_penetration * 1000.0,
+                coupling_error_rad=closing_coupling,
+                coupling_error_hold_rad=sim_hand.coupling_error_max,
+                sim_time_s=world.time,
+                wall_time_s=time.perf_counter() - t0,
+                **hold,
+                **base,
+            )
+    except (p.error, SimulationError) as exc:
+        log.warning("simulation failed: %s", exc)
+        return SimResult(
+            success=False,
+            status="error",
+            reason=f"simulation error: {exc}",
+            wall_time_s=time.perf_counter() - t0,
+            **base,
+        )
+
+
+def _disturb(world, sim_hand, sim_obj, monitor, observer):
+    cfg = world.config
+    force_n = sim_obj.mass * cfg.disturb_accel
+    lost_mm = 2.0 * cfg.max_displacement_mm
+    disp, rot = {}, {}
+    closed_time = world.time
+    sim_time = 0.0
+    for name, direction in DIRECTIONS.items():
+        with world.saved_state():
+            start = _palm_from_object(sim_hand, sim_obj)
+            n = cfg.steps(cfg.disturb_time)
+            f = force_n * np.asarray(direction)
+            d = r = 0.0
+            for i in range(n):
+                world.step(1, before_step=lambda _i, f=f: sim_obj.apply_force(f))
+                monitor.check()
+                if observer is not None:
+                    from handsim.sim.execute import StepEvent
+
+                    observer(StepEvent(f"disturb {name}", i, n, world, sim_hand, sim_obj))
+                if i % 8 == 7 or i == n - 1:
+                    d, r = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
+                    if d > lost_mm:  # clearly lost: stop this direction early
+                        break
+            sim_time += world.time - closed_time
+        disp[name], rot[name] = round(d, 3), round(r, 3)
+    world.time = closed_time + sim_time
+    bad = [
+        k
+        for k in DIRECTIONS
+        if disp[k] >= cfg.max_displacement_mm or rot[k] >= cfg.max_rotation_deg
+    ]
+    if bad:
+        worst = max(bad, key=lambda k: disp[k] / cfg.max_displacement_mm)
+        return (
+            False,
+            (
+                f"object slipped under {', '.join(bad)} (worst {worst}: {disp[worst]:.1f} mm, "
+                f"{rot[worst]:.1f} deg)"
+            ),
+            disp,
+            rot,
+        )
+    return True, "", disp, rot
+
+
+def _lift(world, sim_hand, sim_obj, monitor, observer):
+    cfg = world.config
+    start_palm = sim_hand.palm_pose()
+    start = _palm_from_object(sim_hand, sim_obj)
+    top = start_palm.copy()
+    top[2, 3] += cfg.lift_height
+    disp, rot = {}, {}
+    kw = {"monitor": monitor, "observer": observer}
+
+    def lift(s):
+        sim_hand.move(interpolate_pose(start_palm, top, smooth(s)))
+
+    run_stage(world, sim_hand, sim_obj, "lift", cfg.lift_time, lift, **kw)
+    disp["lift"], rot["lift"] = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
+    run_stage(world, sim_hand, sim_obj, "hold", cfg.hold_time, **kw)
+    disp["hold"], rot["hold"] = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
+    for axis in (0, 1):
+
+        def shake(s, axis=axis):
+            t = top.copy()
+            t[axis, 3] += cfg.shake_amplitude * np.sin(2 * np.pi * cfg.shake_cycles * s)
+            sim_hand.move(t)
+
+        run_stage(
+            world, sim_hand, sim_obj, "shake", cfg.shake_period * cfg.shake_cycles, shake, **kw
+        )
+    disp["shake"], rot["shake"] = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
+    disp = {k: round(v, 3) for k, v in disp.items()}
+    rot = {k: round(v, 3) for k, v in rot.items()}
+    drift = max(disp.values())
+    if drift >= cfg.max_lift_drift_mm:
+        return (
+            False,
+            f"object drifted {drift:.1f} mm in the palm (>= {cfg.max_lift_drift_mm:g})",
+            disp,
+            rot,
+        )
+    return True, "", disp, rot

@@ -1,0 +1,83 @@
+"""Rendering a grasp execution and the simulate/demo commands."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from handsim.cli import main
+from handsim.sim.bodies import OBJECT_RGBA, Sphere
+from handsim.sim.grasp_io import read_grasps, write_grasps
+from handsim.sim.heuristic import power_grasp
+
+BALL_SPEC = "sphere:55:58"
+
+
+@pytest.fixture(scope="module")
+def grasps_file(tmp_path_factory, hand):
+    path = tmp_path_factory.mktemp("grasps") / "grasps.json"
+    ball = Sphere(radius=0.0275, mass=0.058)
+    write_grasps(path, [power_grasp(hand, ball)], object_spec=BALL_SPEC)
+    return path
+
+
+def test_grasps_json_round_trip(grasps_file, hand):
+    (g,) = read_grasps(grasps_file)
+    assert g.object_spec == BALL_SPEC and g.q.shape == (15,) and g.z.size == 0
+    data = json.loads(grasps_file.read_text())
+    assert set(data[0]) >= {"world_from_palm", "q", "z", "object"}
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("[{}]", "must have 'world_from_palm'"),
+        ("not json", "not valid JSON"),
+        ('[{"world_from_palm": [[1]], "q": []}]', "q must be 15"),
+    ],
+)
+def test_bad_grasps_file_is_one_line_exit_2(tmp_path, capsys, content, message):
+    bad = tmp_path / "g.json"
+    bad.write_text(content)
+    assert main(["simulate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_demo_writes_frames_gif_and_result(tmp_path, grasps_file, capsys):
+    out = tmp_path / "demo"
+    assert (
+        main(
+            ["demo", BALL_SPEC, "--grasp", str(grasps_file), "--out", str(out), "--size", "160x120"]
+        )
+        == 0
+    )
+    frames = sorted(out.glob("frame_*.png"))
+    assert len(frames) >= 10
+    stages = {f.stem.split("_", 2)[2] for f in frames}
+    assert {"pregrasp", "close", "squeeze"} <= stages and any(
+        s.startswith("disturb") for s in stages
+    )
+    gif = Image.open(out / "demo.gif")
+    assert gif.n_frames == len(frames) and gif.size == (160, 120)
+    colour = np.array(OBJECT_RGBA[:3]) * 255
+    for f in frames[::5]:
+        img = np.asarray(Image.open(f).convert("RGB"), dtype=float)
+        assert img.shape == (120, 160, 3) and img.var() > 100.0
+        # the ball's blue is present: pixels close to its colour (shading aside)
+        blue = (img[..., 2] > img[..., 0] + 60) & (np.abs(img - colour).max(-1) < 120)
+        assert blue.sum() > 20, f.name
+    result = json.loads((out / "result.json").read_text())
+    assert result["result"]["protocol"] == "disturb" and "success" in result["result"]
+    assert len(result["grasp"]["q"]) == 15
+
+
+@pytest.mark.slow
+def test_simulate_prints_a_table(grasps_file, capsys):
+    assert main(["simulate", str(grasps_file), "--protocol", "disturb"]) == 0
+    out = capsys.readouterr().out
+    assert "max_disp_mm" in out and "1/1 grasps succeeded" in out
