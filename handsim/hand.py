@@ -36,6 +36,10 @@ KEYPOINT_NAMES = (
 )
 
 
+#: Batches up to this size use the level-by-level FK (low per-call overhead).
+SMALL_BATCH = 64
+
+
 @dataclass(frozen=True)
 class Capsule:
     """A phalanx capsule: segment ``p0``-``p1`` in the link frame and its radius (m)."""
@@ -235,9 +239,15 @@ class Hand:
         q2 = self.check_q(q)
         if world_from_palm is not None:
             world_from_palm = _check_pose(world_from_palm, q2.shape[0])
+        q_all = self.expand(q2)
+        if q2.shape[0] <= SMALL_BATCH:
+            t = kinematics.forward_small(self.tree, q_all, world_from_palm)
+            if links is not None:
+                t = t[:, links]
+            return t[..., :3, :3], t[..., :3, 3]
         if links is None:
-            return kinematics.forward(self.tree, self.expand(q2), world_from_palm)
-        return kinematics.forward_selected(self.tree, self.expand(q2), world_from_palm, links)
+            return kinematics.forward(self.tree, q_all, world_from_palm)
+        return kinematics.forward_selected(self.tree, q_all, world_from_palm, links)
 
     def link_poses(self, q, world_from_palm: np.ndarray | None = None) -> np.ndarray:
         """world_from_link for every link: (N, L, 4, 4), or (L, 4, 4) for a single q (15,)."""

@@ -260,6 +260,122 @@ def axis_angle_matrices(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * k + (1 - c) * (k @ k)
 
 
+@dataclass(frozen=True)
+class _Step:
+    link: int
+    parent: int
+    origin_rot: np.ndarray  # (3, 3)
+    origin_pos: np.ndarray  # (3,)
+    joint: int  # movable joint index or -1
+    z_axis: bool
+    axis: np.ndarray
+    release: tuple[int, ...]  # frames no longer needed after this step
+
+
+_PLANS: dict[tuple[int, tuple[int, ...]], tuple[_Step, ...]] = {}
+
+
+def _plan(tree: KinematicTree, links: tuple[int, ...]) -> tuple[_Step, ...]:
+    """The topological steps that compute ``links`` (cached per tree and link set)."""
+    key = (id(tree), links)
+    plan = _PLANS.get(key)
+    if plan is not None:
+        return plan
+    n_links = len(tree.link_names)
+    needed = np.zeros(n_links, dtype=bool)
+    for li in links:
+        needed[tree.ancestors(int(li))] = True
+    order = [i for i in range(1, n_links) if needed[i]]
+    last_use = {}
+    for i in order:
+        last_use[int(tree.parent[i])] = i
+    wanted = set(links)
+    release_at: dict[int, list[int]] = {}
+    for par, i in last_use.items():
+        if par not in wanted:
+            release_at.setdefault(i, []).append(par)
+    z = np.array([0.0, 0.0, 1.0])
+    plan = tuple(
+        _Step(
+            link=i,
+            parent=int(tree.parent[i]),
+            origin_rot=np.ascontiguousarray(tree.parent_from_joint[i][:3, :3]),
+            origin_pos=np.ascontiguousarray(tree.parent_from_joint[i][:3, 3]),
+            joint=int(tree.joint_of_link[i]),
+            z_axis=bool(np.array_equal(tree.axis[i], z)),
+            axis=tree.axis[i].copy(),
+            release=tuple(release_at.get(i, ())),
+        )
+        for i in order
+    )
+    if len(_PLANS) > 256:
+        _PLANS.clear()
+    _PLANS[key] = plan
+    return plan
+
+
+@dataclass(frozen=True)
+class _Levels:
+    """The tree grouped by depth, with each joint's origin split so that
+    origin @ Rz(q) = cos(q) Mc + sin(q) Ms + M0 (all (4, 4))."""
+
+    #: per tree depth: (links, parents, joints (-1 fixed), Mc, Ms, M0)
+    levels: tuple[tuple[np.ndarray, ...], ...]
+
+
+_LEVELS: dict[int, _Levels] = {}
+
+
+def _levels(tree: KinematicTree) -> _Levels:
+    cached = _LEVELS.get(id(tree))
+    if cached is not None:
+        return cached
+    if not np.all((tree.axis == 0).all(axis=1) | (tree.axis == [0, 0, 1]).all(axis=1)):
+        raise ValueError("level FK needs every joint axis to be +z")
+    depth = np.zeros(len(tree.link_names), dtype=int)
+    for i in range(1, len(tree.link_names)):
+        depth[i] = depth[tree.parent[i]] + 1
+    levels = []
+    for d in range(1, depth.max() + 1):
+        links = np.flatnonzero(depth == d)
+        o = tree.parent_from_joint[links]
+        joints = tree.joint_of_link[links]
+        mc = np.zeros_like(o)
+        ms = np.zeros_like(o)
+        m0 = np.zeros_like(o)
+        moving = joints >= 0
+        mc[moving, :, 0] = o[moving, :, 0]
+        mc[moving, :, 1] = o[moving, :, 1]
+        ms[moving, :, 0] = o[moving, :, 1]
+        ms[moving, :, 1] = -o[moving, :, 0]
+        m0[moving, :, 2:] = o[moving, :, 2:]
+        m0[~moving] = o[~moving]
+        levels.append((links, tree.parent[links], joints, mc, ms, m0))
+    out = _Levels(tuple(levels))
+    _LEVELS[id(tree)] = out
+    return out
+
+
+def forward_small(
+    tree: KinematicTree, q: np.ndarray, world_from_root: np.ndarray | None = None
+) -> np.ndarray:
+    """world_from_link (N, L, 4, 4) of every link, level by level (fast for small N).
+
+    One batched matmul per tree depth instead of one per link: the per-call overhead
+    is what matters for the planners' single-posture queries.
+    """
+    n = q.shape[0]
+    out = np.empty((n, len(tree.link_names), 4, 4))
+    out[:, 0] = np.eye(4) if world_from_root is None else world_from_root
+    for links, parents, joints, mc, ms, m0 in _levels(tree).levels:
+        safe = np.where(joints >= 0, joints, 0)
+        c = np.where(joints >= 0, np.cos(q[:, safe]), 0.0)[:, :, None, None]
+        s = np.where(joints >= 0, np.sin(q[:, safe]), 0.0)[:, :, None, None]
+        local = c * mc + s * ms + m0
+        out[:, links] = out[:, parents] @ local
+    return out
+
+
 def forward_selected(
     tree: KinematicTree,
     q: np.ndarray,
@@ -284,16 +400,8 @@ def forward_selected(
     frames are released as soon as their last child is done.
     """
     n = q.shape[0]
-    n_links = len(tree.link_names)
-    links = np.asarray(links, dtype=int)
-    needed = np.zeros(n_links, dtype=bool)
-    for li in links:
-        needed[tree.ancestors(int(li))] = True
-    children_left = np.zeros(n_links, dtype=int)
-    for i in range(1, n_links):
-        if needed[i]:
-            children_left[tree.parent[i]] += 1
-    wanted = set(links.tolist())
+    links_t = tuple(int(v) for v in np.asarray(links).reshape(-1))
+    plan = _plan(tree, links_t)
     rot: dict[int, np.ndarray] = {}
     pos: dict[int, np.ndarray] = {}
     if world_from_root is None:
@@ -303,39 +411,28 @@ def forward_selected(
         w = np.broadcast_to(np.asarray(world_from_root, dtype=float), (n, 4, 4))
         rot[0] = np.ascontiguousarray(w[:, :3, :3])
         pos[0] = np.ascontiguousarray(w[:, :3, 3])
-    out_rot = np.empty((n, len(links), 3, 3))
-    out_pos = np.empty((n, len(links), 3))
-    z_axis = np.array([0.0, 0.0, 1.0])
-    for i in range(n_links):
-        if not needed[i]:
-            continue
-        if i > 0:
-            par = int(tree.parent[i])
-            origin = tree.parent_from_joint[i]
-            r_parent = rot[par]
-            flat = r_parent.reshape(-1, 3)
-            pos[i] = pos[par] + (flat @ origin[:3, 3]).reshape(n, 3)
-            x = (flat @ origin[:3, :3]).reshape(n, 3, 3)  # R_parent R_origin
-            j = tree.joint_of_link[i]
-            if j >= 0:
-                angle = q[:, j]
-                if np.array_equal(tree.axis[i], z_axis):
-                    c = np.cos(angle)[:, None]
-                    s = np.sin(angle)[:, None]
-                    x0 = x[:, :, 0].copy()
-                    x1 = x[:, :, 1]
-                    x[:, :, 0] = c * x0 + s * x1
-                    x[:, :, 1] = c * x1 - s * x0
-                else:
-                    x = x @ axis_angle_matrices(tree.axis[i], angle)
-            rot[i] = x
-            children_left[par] -= 1
-            if children_left[par] == 0 and par not in wanted:
-                del rot[par], pos[par]
-        if i in wanted:
-            for k in np.flatnonzero(links == i):
-                out_rot[:, k] = rot[i]
-                out_pos[:, k] = pos[i]
+    cos_q = np.cos(q)
+    sin_q = np.sin(q)
+    for st in plan:
+        r_parent = rot[st.parent]
+        flat = r_parent.reshape(-1, 3)
+        pos[st.link] = pos[st.parent] + (flat @ st.origin_pos).reshape(n, 3)
+        x = (flat @ st.origin_rot).reshape(n, 3, 3)  # R_parent R_origin
+        if st.joint >= 0:
+            if st.z_axis:
+                c = cos_q[:, st.joint, None]
+                s = sin_q[:, st.joint, None]
+                x0 = x[:, :, 0].copy()
+                x1 = x[:, :, 1]
+                x[:, :, 0] = c * x0 + s * x1
+                x[:, :, 1] = c * x1 - s * x0
+            else:
+                x = x @ axis_angle_matrices(st.axis, q[:, st.joint])
+        rot[st.link] = x
+        for r in st.release:
+            del rot[r], pos[r]
+    out_rot = np.stack([rot[li] for li in links_t], axis=1) if links_t else np.empty((n, 0, 3, 3))
+    out_pos = np.stack([pos[li] for li in links_t], axis=1) if links_t else np.empty((n, 0, 3))
     return out_rot, out_pos
 
 

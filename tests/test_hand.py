@@ -220,3 +220,11 @@ def test_missing_and_malformed_urdf(tmp_path):
     )
     with pytest.raises(AssetError, match="no <limit>"):
         Hand(no_limit)
+
+
+def test_small_batch_fk_equals_large_batch_fk(hand, rng):
+    q_all = hand.expand(random_q(hand, rng, 5))
+    rot, pos = kinematics.forward(hand.tree, q_all)
+    t = kinematics.forward_small(hand.tree, q_all)
+    assert np.allclose(t[..., :3, :3], rot, atol=1e-12)
+    assert np.allclose(t[..., :3, 3], pos, atol=1e-12)
