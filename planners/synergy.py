@@ -1,0 +1,443 @@
+"""SynGrasp-style synergy planner: pre-grasp, contact, force closure.
+
+Works in the k-dimensional postural-synergy subspace (q = q̄ + S z), as seed 001
+does (its §4.4), in three recorded stages:
+
+1. **Pre-grasp.** Candidate wrist poses are sampled around the object — palm facing a
+   surface sample at a stand-off, across the smallest dimension for prolate and
+   oblate objects (seed 003), and uniformly random rotations on SO(3) — with the hand
+   pre-shaped open through the synergies. Each is scored with GraspIt!'s contact
+   energy
+       Q0 = Σ_i ( (‖d_i‖ / d_0)^α + 1 − n̂_iᵀ d_i / ‖d_i‖ )
+   over the fingertip pads and the two palm keypoints (d_i from keypoint i to its
+   closest object point, n̂_i the outward pad normal, d_0 = 1 cm). The best
+   candidates are optimised jointly over the wrist pose and z (scipy Powell) with
+   every link kept at least ``pregrasp_clearance`` from the object, so the pre-grasp
+   has no contact and no collision.
+2. **Contact.** The hand approaches along the palm normal until the first contact,
+   then closes along the first synergy (−z1 closes the hand) with SGcloseHand's
+   adaptive behaviour (planners.closing): a finger whose link touches stops those
+   joints while its distal joints keep closing. Success needs ≥ 3 contacts with the
+   thumb opposing another finger. Q1 = ‖q − q_ref‖ (rad), the deviation of the final
+   joints from the synergy reference the motors command.
+3. **Force closure.** The grasp is scored with handsim.quality (ε on the L1 wrench
+   space, GWS volume = Q2, …) and refined locally: perturbed pre-grasps (wrist and z)
+   are re-executed and kept when ε (then volume) improves, so the returned ε is never
+   worse than the contact stage's. Grasps are ranked by ε, then volume.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import replace
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation
+
+from handsim.collision import batch_min_clearance, surface_offsets
+from handsim.config import DEFAULT_MU
+from handsim.errors import HandsimError
+from handsim.synergy import load_basis
+from planners.base import PlannerBase, check_n_grasps
+from planners.closing import (
+    CloseSettings,
+    approach,
+    close_hand,
+    extract_contacts,
+    min_clearance,
+    opposition,
+)
+from planners.grasp import Grasp, StageRecord
+
+log = logging.getLogger(__name__)
+
+#: Distance scale of the Q0 distance term (m).
+Q0_DISTANCE_SCALE = 0.01
+
+#: Objects outside this size range are rejected before planning (m): the hand cannot
+#: span more than its open aperture, nor hold a bead smaller than a few millimetres.
+MIN_OBJECT_EXTENT = 0.008
+MAX_GRASP_WIDTH = 0.16
+
+
+def object_frame(obj) -> tuple[np.ndarray, np.ndarray]:
+    """Principal axes (3, 3) (columns, largest extent first) and extents (3,) (m)."""
+    vertices = np.asarray(obj.mesh.vertices, dtype=float)
+    centred = vertices - vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    axes = vt.T
+    proj = centred @ axes
+    extents = proj.max(axis=0) - proj.min(axis=0)
+    order = np.argsort(-extents)
+    axes = axes[:, order]
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    return axes, extents[order]
+
+
+def shape_class(extents: np.ndarray) -> str:
+    """prolate / oblate / round from the principal extents (largest first)."""
+    a, b, c = extents
+    if a > 1.6 * b:
+        return "prolate"
+    if b > 1.6 * c:
+        return "oblate"
+    return "round"
+
+
+def _frame(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
+    z = z_axis / np.linalg.norm(z_axis)
+    x = x_hint - (x_hint @ z) * z
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross(z, [1.0, 0, 0]) if abs(z[0]) < 0.9 else np.cross(z, [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+class SynergyPlanner(PlannerBase):
+    """SynGrasp-style three-stage planner in the synergy subspace.
+
+    Parameters
+    ----------
+    k : number of synergy inputs (1 to 15).
+    basis : "santello" or a path to a saved basis.
+    n_candidates : wrist poses sampled in the pre-grasp stage.
+    n_optimise : best candidates optimised (scipy) and executed, at most.
+    alpha : exponent of the Q0 distance term.
+    standoff : palm stand-off of the sampled candidates (m).
+    pregrasp_clearance : minimum link clearance of the pre-grasp (m).
+    refine_iters : local refinement trials per grasp in the force-closure stage.
+    mu, model : friction coefficient and contact model used for scoring.
+    optimise_evals : function evaluations per pre-grasp optimisation.
+    """
+
+    name = "synergy"
+
+    def __init__(
+        self,
+        *,
+        k: int = 4,
+        basis: str = "santello",
+        n_candidates: int = 96,
+        n_optimise: int = 12,
+        alpha: float = 1.0,
+        standoff: float = 0.03,
+        pregrasp_clearance: float = 0.005,
+        refine_iters: int = 4,
+        mu: float = DEFAULT_MU,
+        model: str = "hard",
+        optimise_evals: int = 150,
+    ):
+        self.k = k
+        self.basis = basis
+        self.n_candidates = n_candidates
+        self.n_optimise = n_optimise
+        self.alpha = alpha
+        self.standoff = standoff
+        self.pregrasp_clearance = pregrasp_clearance
+        self.refine_iters = refine_iters
+        self.mu = mu
+        self.model = model
+        self.optimise_evals = optimise_evals
+
+    # ------------------------------------------------------------------ checks
+    def _validate(self) -> None:
+        if not isinstance(self.k, int | np.integer) or not 1 <= self.k <= 15:
+            raise HandsimError(f"k must be an integer from 1 to 15, got {self.k!r}")
+        for name in ("n_candidates", "n_optimise", "optimise_evals"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or v < 1:
+                raise HandsimError(f"{name} must be a positive integer, got {v!r}")
+        if self.refine_iters < 0:
+            raise HandsimError(f"refine_iters must be >= 0, got {self.refine_iters!r}")
+        if not self.alpha > 0:
+            raise HandsimError(f"alpha must be > 0, got {self.alpha!r}")
+        if self.model not in ("hard", "soft"):
+            raise HandsimError(f"model must be 'hard' or 'soft', got {self.model!r}")
+        if not self.mu >= 0:
+            raise HandsimError(f"mu must be >= 0, got {self.mu!r}")
+
+    # ------------------------------------------------------------------ stage 1
+    def _candidates(self, hand, obj, rng: np.random.Generator, z_open: np.ndarray):
+        """(N, 4, 4) wrist poses with the palm centre ``standoff`` off the surface."""
+        basis = self._basis
+        q_open, _ = basis.to_joints(z_open)
+        pos, _ = hand.keypoints(q_open)
+        palm_centre = pos[hand.keypoint_names.index("palm_centre")]
+        axes, extents = object_frame(obj)
+        kind = shape_class(extents)
+        n = self.n_candidates
+        n_axis = n // 3 if kind != "round" else 0
+        n_random = n // 4
+        n_surface = n - n_axis - n_random
+        poses = []
+        pts, nrm = obj.sample_surface(max(n_surface, 1), seed=int(rng.integers(2**31)))
+        for p, nn in zip(pts[:n_surface], nrm[:n_surface], strict=False):
+            hint = rng.normal(size=3)
+            poses.append((p, nn, hint))
+        for _ in range(n_axis):
+            theta = rng.uniform(0, 2 * np.pi)
+            if kind == "prolate":
+                u = np.cos(theta) * axes[:, 1] + np.sin(theta) * axes[:, 2]
+                hint = axes[:, 0] * rng.choice([-1.0, 1.0])  # knuckles along the long axis
+                centre = axes[:, 0] * rng.uniform(-0.3, 0.3) * extents[0]
+            else:  # oblate: palm at the rim, fingers across the thickness
+                u = np.cos(theta) * axes[:, 0] + np.sin(theta) * axes[:, 1]
+                hint = np.cross(axes[:, 2] * rng.choice([-1.0, 1.0]), u)
+                centre = np.zeros(3)
+            surface = self._ray_surface(obj, centre, u)
+            poses.append((surface, u, hint))
+        rots = Rotation.random(n_random, random_state=rng).as_matrix() if n_random else []
+        for r in rots:
+            u = r[:, 2]
+            poses.append((self._ray_surface(obj, np.zeros(3), u), u, r[:, 0]))
+        out = np.tile(np.eye(4), (len(poses), 1, 1))
+        for i, (p, nn, hint) in enumerate(poses):
+            rot = _frame(np.asarray(nn, float), np.asarray(hint, float))
+            out[i, :3, :3] = rot
+            # the palm centre keypoint lands at p + n * standoff
+            out[i, :3, 3] = p + nn * self.standoff - rot @ palm_centre
+        return out, kind
+
+    @staticmethod
+    def _ray_surface(obj, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """The outermost surface point along a ray from ``origin`` (march on the SDF)."""
+        direction = direction / np.linalg.norm(direction)
+        radius = float(np.linalg.norm(np.asarray(obj.mesh.vertices), axis=1).max())
+        far = origin + direction * (radius + np.linalg.norm(origin) + 0.01)
+        # Walk inward from far away using the signed distance as a safe step.
+        p = far
+        for _ in range(200):
+            d = float(obj.signed_distance(p[None, :])[0])
+            if d < 5e-4:
+                break
+            p = p - direction * d
+        return p
+
+    def _q0(self, hand, obj, q: np.ndarray, world_from_palm: np.ndarray) -> np.ndarray:
+        """GraspIt!'s contact energy Q0 for a batch (N,) of wrist poses."""
+        pos, normals = hand.keypoints(q, world_from_palm)
+        offsets, _ = surface_offsets(obj, pos.reshape(-1, 3))
+        d = offsets.reshape(pos.shape)
+        dist = np.linalg.norm(d, axis=-1)
+        cos = np.einsum("...i,...i->...", normals, d) / np.maximum(dist, 1e-12)
+        return ((dist / Q0_DISTANCE_SCALE) ** self.alpha + 1.0 - cos).sum(axis=-1)
+
+    def _optimise(self, hand, obj, t0: np.ndarray, z0: np.ndarray):
+        """Jointly optimise wrist pose (rotation vector, translation) and z for Q0."""
+        basis = self._basis
+        k = basis.k
+        lo_z = z0 - 1.0
+        hi_z = z0 + 1.0
+        scale = np.r_[np.full(3, 0.3), np.full(3, 0.02), np.full(k, 0.5)]
+
+        def pose_of(x):
+            t = np.eye(4)
+            t[:3, :3] = Rotation.from_rotvec(x[:3] * scale[:3]).as_matrix() @ t0[:3, :3]
+            t[:3, 3] = t0[:3, 3] + x[3:6] * scale[3:6]
+            z = np.clip(z0 + x[6:] * scale[6:], lo_z, hi_z)
+            return t, z
+
+        def cost(x):
+            t, z = pose_of(x)
+            q, _ = basis.to_joints(z)
+            c = min_clearance(hand, obj, q, t)
+            penalty = 1e4 * max(0.0, self.pregrasp_clearance - c) / Q0_DISTANCE_SCALE
+            return float(self._q0(hand, obj, q[None, :], t[None])[0]) + penalty
+
+        res = minimize(
+            cost,
+            np.zeros(6 + k),
+            method="Powell",
+            options={"maxfev": self.optimise_evals, "xtol": 1e-3, "ftol": 1e-4},
+        )
+        t, z = pose_of(res.x)
+        q, _ = basis.to_joints(z)
+        return t, z, q, float(res.fun)
+
+    # ------------------------------------------------------------------ stages 2+3
+    def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
+        """Approach + adaptive closing from a pre-grasp; returns (grasp pieces) or reason."""
+        basis = self._basis
+        q_pre, _ = basis.to_joints(z_pre)
+        settings = self._settings
+        t_contact, why = approach(hand, obj, q_pre, t_pre, settings)
+        if t_contact is None:
+            return None, why
+        direction = np.zeros(basis.k)
+        direction[0] = -1.0
+        result = close_hand(hand, obj, basis, z_pre, t_contact, direction, settings)
+        contacts = extract_contacts(hand, obj, result, t_contact, settings, self.mu, self.model)
+        if contacts.n < 3:
+            return None, f"closing made {contacts.n} contact(s), need >= 3"
+        if not opposition(contacts):
+            return None, "no thumb opposition among the contacts"
+        if result.penetration > settings.max_penetration + 1e-6:
+            return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
+        return (t_contact, result, contacts), ""
+
+    def _score(self, hand, obj, t, result, contacts):
+        from handsim.quality import evaluate
+
+        stub = Grasp(
+            world_from_palm=t, q=result.q, z=self._basis.to_synergy(result.q), contacts=contacts
+        )
+        report = evaluate(hand, obj, stub, basis=self._basis)
+        return report
+
+    @staticmethod
+    def _key(report) -> tuple[float, float]:
+        eps = report.epsilon_l1 if report.epsilon_l1 is not None else 0.0
+        vol = report.gws_volume if report.gws_volume is not None else 0.0
+        return (float(eps), float(vol))
+
+    # ------------------------------------------------------------------ plan
+    def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
+        """Ranked grasps (best first); [] with ``self.reason_`` when none is found."""
+        n_grasps = check_n_grasps(n_grasps)
+        self._validate()
+        self.reason_ = ""
+        self._basis = load_basis(self.basis, self.k)
+        self._settings = CloseSettings()
+        rng = np.random.default_rng(seed)
+        t_start = time.perf_counter()
+
+        _, extents = object_frame(obj)
+        if extents[0] < MIN_OBJECT_EXTENT:
+            self.reason_ = (
+                f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
+                f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
+            )
+            return []
+        if extents[2] > MAX_GRASP_WIDTH:
+            self.reason_ = (
+                f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
+                f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
+            )
+            return []
+
+        basis = self._basis
+        z_open = basis.to_synergy(hand.pose("open"))
+        z_open = basis.to_synergy(basis.to_joints(z_open)[0])
+        q_open, _ = basis.to_joints(z_open)
+
+        # Stage 1: sample, score, optimise.
+        t1 = time.perf_counter()
+        poses, kind = self._candidates(hand, obj, rng, z_open)
+        q_batch = np.tile(q_open, (len(poses), 1))
+        q0 = self._q0(hand, obj, q_batch, poses)
+        clear = batch_min_clearance(hand, obj, hand.link_poses(q_batch, poses))
+        q0 = q0 + np.where(clear < self.pregrasp_clearance, 1e3, 0.0)
+        order = np.argsort(q0, kind="stable")[: self.n_optimise]
+        stage1_time = time.perf_counter() - t1
+
+        grasps: list[Grasp] = []
+        reasons: dict[str, int] = {}
+        for idx in order:
+            if len(grasps) >= n_grasps:
+                break
+            ts = time.perf_counter()
+            t_pre, z_pre, q_pre, q0_val = self._optimise(hand, obj, poses[idx], z_open)
+            if min_clearance(hand, obj, q_pre, t_pre) < self.pregrasp_clearance - 1e-4:
+                reasons["pre-grasp optimisation left the hand in contact"] = (
+                    reasons.get("pre-grasp optimisation left the hand in contact", 0) + 1
+                )
+                continue
+            pre_time = time.perf_counter() - ts + stage1_time / max(1, len(order))
+            pre_record = StageRecord(
+                "pre_grasp",
+                t_pre,
+                q_pre,
+                z_pre,
+                {"Q0": q0_val, "sampled_Q0": float(q0[idx])},
+                pre_time,
+            )
+            tc = time.perf_counter()
+            executed, why = self._execute(hand, obj, t_pre, z_pre)
+            if executed is None:
+                reasons[why] = reasons.get(why, 0) + 1
+                continue
+            t_contact, result, contacts = executed
+            q1 = float(np.linalg.norm(result.q - result.q_ref))
+            report = self._score(hand, obj, t_contact, result, contacts)
+            contact_time = time.perf_counter() - tc
+            contact_record = StageRecord(
+                "contact",
+                t_contact,
+                result.q,
+                basis.to_synergy(result.q),
+                {
+                    "Q1": q1,
+                    "n_contacts": float(contacts.n),
+                    "penetration_mm": result.penetration * 1e3,
+                    "epsilon_l1": self._key(report)[0],
+                    "gws_volume": self._key(report)[1],
+                },
+                contact_time,
+            )
+            # Stage 3: local refinement of (wrist, z) keeping the contact model.
+            tf = time.perf_counter()
+            best = (t_pre, z_pre, t_contact, result, contacts, report)
+            for _ in range(self.refine_iters):
+                dt = np.eye(4)
+                dt[:3, :3] = Rotation.from_rotvec(rng.normal(scale=0.06, size=3)).as_matrix()
+                t_try = best[0].copy()
+                t_try[:3, :3] = dt[:3, :3] @ t_try[:3, :3]
+                t_try[:3, 3] += rng.normal(scale=0.004, size=3)
+                z_try = best[1] + rng.normal(scale=0.1, size=basis.k)
+                q_try, _ = basis.to_joints(z_try)
+                if min_clearance(hand, obj, q_try, t_try) < self.pregrasp_clearance:
+                    continue
+                ex, _ = self._execute(hand, obj, t_try, z_try)
+                if ex is None:
+                    continue
+                rep = self._score(hand, obj, *ex)
+                if self._key(rep) > self._key(best[5]):
+                    best = (t_try, z_try, *ex, rep)
+            t_pre, z_pre, t_contact, result, contacts, report = best
+            fc_record = StageRecord(
+                "force_closure",
+                t_contact,
+                result.q,
+                basis.to_synergy(result.q),
+                {
+                    "epsilon_l1": self._key(report)[0],
+                    "gws_volume": self._key(report)[1],
+                    "force_closure": float(bool(report.force_closure)),
+                    "synergy_feasible": float(bool(getattr(report, "synergy_feasible", False))),
+                },
+                time.perf_counter() - tf,
+            )
+            if best[0] is not pre_record.world_from_palm:
+                pre_record = replace(
+                    pre_record, world_from_palm=t_pre, z=z_pre, q=basis.to_joints(z_pre)[0]
+                )
+            grasps.append(
+                Grasp(
+                    world_from_palm=t_contact,
+                    q=result.q,
+                    z=basis.to_synergy(result.q),
+                    world_from_pregrasp=t_pre,
+                    contacts=contacts,
+                    metrics=report,
+                    trace=(pre_record, contact_record, fc_record),
+                    planner=self.name,
+                    params=self.get_params(),
+                    stage_times={
+                        "pre_grasp": pre_record.time_s,
+                        "contact": contact_time,
+                        "force_closure": fc_record.time_s,
+                    },
+                    object_spec=str(getattr(obj, "spec", "")),
+                )
+            )
+        grasps.sort(key=lambda g: self._key(g.metrics), reverse=True)
+        if not grasps:
+            detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
+            self.reason_ = f"no grasp from {len(order)} candidates ({kind}): {detail}"
+        elif len(grasps) < n_grasps:
+            self.reason_ = f"found {len(grasps)} of {n_grasps} grasps"
+        log.info("synergy planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start)
+        return grasps[:n_grasps]

@@ -1,0 +1,151 @@
+"""The SynGrasp-style synergy planner and the shared approach/closing kinematics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from handsim.collision import clearance
+from handsim.errors import HandsimError
+from handsim.objects.queries import MeshQuery, SDFGrid
+from handsim.synergy import load_basis
+from planners import closing
+from planners.base import get, grasps_equal
+from planners.synergy import SynergyPlanner
+
+
+class MeshObject:
+    """A minimal object with the query interface the planners use."""
+
+    def __init__(self, mesh: trimesh.Trimesh, mass: float):
+        self.mesh = mesh
+        self.mass = mass
+        self.center_mass = np.zeros(3)
+        self.spec = "test"
+        self.characteristic_length = float(np.linalg.norm(mesh.vertices, axis=1).max())
+        self._query = MeshQuery(mesh)
+        self._grid = SDFGrid.build(self._query)
+
+    def signed_distance(self, points):
+        return self._grid.signed_distance(np.asarray(points, float).reshape(-1, 3))
+
+    def closest(self, points):
+        c, d, n, _ = self._query.query(np.asarray(points, float).reshape(-1, 3))
+        return c, np.abs(d), n
+
+    def sample_surface(self, n, seed=0):
+        pts, face = trimesh.sample.sample_surface_even(self.mesh, n, seed=seed)
+        if len(pts) < n:
+            extra, f2 = trimesh.sample.sample_surface(self.mesh, n - len(pts), seed=seed)
+            pts, face = np.vstack([pts, extra]), np.r_[face, f2]
+        return pts, self.mesh.face_normals[face]
+
+
+@pytest.fixture(scope="module")
+def can():
+    return MeshObject(trimesh.creation.cylinder(radius=0.033, height=0.101, sections=48), 0.349)
+
+
+@pytest.fixture(scope="module")
+def can_grasps(hand, can):
+    planner = SynergyPlanner()
+    return planner, planner.plan(hand, can, 2, seed=0)
+
+
+def test_finds_force_closure_grasps_on_a_can(can_grasps):
+    planner, grasps = can_grasps
+    assert len(grasps) == 2, planner.reason_
+    best = grasps[0]
+    assert best.metrics.force_closure
+    assert best.metrics.epsilon_l1 > 0.01
+    # Ranked by epsilon, best first.
+    assert grasps[0].metrics.epsilon_l1 >= grasps[1].metrics.epsilon_l1
+    assert best.q.shape == (15,) and best.z.shape == (4,)
+    assert best.planner == "synergy" and best.params["k"] == 4
+
+
+def test_trace_invariants(hand, can, can_grasps):
+    _, grasps = can_grasps
+    for g in grasps:
+        stages = [r.stage for r in g.trace]
+        assert stages == ["pre_grasp", "contact", "force_closure"]
+        pre, contact, fc = g.trace
+        # Pre-grasp: no contact, no collision.
+        c = clearance(hand, can, hand.link_poses(pre.q, pre.world_from_palm))
+        assert c.min >= SynergyPlanner().pregrasp_clearance - 1e-4
+        # Contact stage: >= 3 contacts, penetration <= 1 mm.
+        assert contact.scores["n_contacts"] >= 3
+        assert contact.scores["penetration_mm"] <= 1.0 + 1e-6
+        # The returned grasp is never worse than the contact stage.
+        assert fc.scores["epsilon_l1"] >= contact.scores["epsilon_l1"] - 1e-12
+        assert g.metrics.epsilon_l1 == pytest.approx(fc.scores["epsilon_l1"])
+        # Final penetration of the returned posture.
+        final = clearance(hand, can, hand.link_poses(g.q, g.world_from_palm))
+        assert final.penetration <= 1e-3 + 1e-6
+        assert g.contacts.n >= 3 and closing.opposition(g.contacts)
+
+
+def test_same_seed_same_grasps(hand, can, can_grasps):
+    _, grasps = can_grasps
+    again = SynergyPlanner().plan(hand, can, 2, seed=0)
+    assert len(again) == len(grasps)
+    assert all(grasps_equal(a, b) for a, b in zip(again, grasps, strict=True))
+
+
+def test_ungraspable_objects_return_no_grasp_with_reason(hand):
+    big = MeshObject(trimesh.creation.box((1.0, 1.0, 1.0)), 10.0)
+    planner = SynergyPlanner()
+    assert planner.plan(hand, big, 3, seed=0) == []
+    assert "too large" in planner.reason_
+    bead = MeshObject(trimesh.creation.icosphere(subdivisions=2, radius=0.0015), 0.001)
+    assert planner.plan(hand, bead, 3, seed=0) == []
+    assert "too small" in planner.reason_
+
+
+def test_parameters_are_validated_and_reported():
+    planner = get("synergy", k=6, n_candidates=10)
+    assert planner.get_params()["k"] == 6 and planner.get_params()["n_candidates"] == 10
+    with pytest.raises(HandsimError, match="no parameter"):
+        get("synergy", kk=3)
+    with pytest.raises(HandsimError, match="planner must be one of"):
+        get("graspit")
+    with pytest.raises(HandsimError, match="k must be an integer from 1 to 15, got 0"):
+        SynergyPlanner(k=0).plan(None, None, 1, 0)
+    with pytest.raises(HandsimError, match="n_grasps must be a positive integer"):
+        SynergyPlanner().plan(None, None, 0, 0)
+
+
+def test_approach_stops_at_first_contact(hand, can):
+    basis = load_basis("santello", 4)
+    z_open = basis.to_synergy(hand.pose("open"))
+    q, _ = basis.to_joints(z_open)
+    # Palm facing -x (the can's side), fingers up, palm centre 6 cm from the axis.
+    t = np.eye(4)
+    t[:3, :3] = np.column_stack([[0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]])
+    palm_centre = hand.keypoints(q)[0][hand.keypoint_names.index("palm_centre")]
+    t[:3, 3] = np.array([0.06, 0.0, 0.0]) - t[:3, :3] @ palm_centre
+    assert closing.palm_normal(t) == pytest.approx([-1.0, 0, 0])
+    settings = closing.CloseSettings()
+    hit, why = closing.approach(hand, can, q, t, settings)
+    assert hit is not None, why
+    c = clearance(hand, can, hand.link_poses(q, hit)).min
+    assert -1e-4 <= c <= settings.contact_tol + 1e-6
+    # Moving on by 2 mm would penetrate.
+    further = closing.translate(hit, 0.002 * closing.palm_normal(hit))
+    assert clearance(hand, can, hand.link_poses(q, further)).min < 0
+
+
+def test_adaptive_closing_freezes_touching_links(hand, can, can_grasps):
+    _, grasps = can_grasps
+    pre = grasps[0].trace[0]
+    basis = load_basis("santello", 4)
+    settings = closing.CloseSettings()
+    t_contact, _ = closing.approach(hand, can, pre.q, pre.world_from_palm, settings)
+    direction = np.array([-1.0, 0, 0, 0])
+    result = closing.close_hand(hand, can, basis, pre.z, t_contact, direction, settings)
+    assert result.penetration <= settings.max_penetration + 1e-6
+    # Obstructed joints lag the synergy reference (underactuated adaptation).
+    assert np.linalg.norm(result.q - result.q_ref) > 0.05
+    touching = [li for li, c in result.link_clearance.items() if c <= settings.contact_tol]
+    assert len(touching) >= 3
