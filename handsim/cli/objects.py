@@ -1,0 +1,92 @@
+"""``handsim objects``: list the catalogue, render an object, check a mesh file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from handsim.errors import HandsimError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("objects", help="object catalogue, rendering and mesh checks")
+    sub = parser.add_subparsers(dest="objects_command", metavar="SUBCOMMAND", required=True)
+
+    p_list = sub.add_parser("list", help="table of the catalogue objects")
+    p_list.set_defaults(func=cmd_list)
+
+    p_show = sub.add_parser("show", help="render an object off-screen to a PNG")
+    p_show.add_argument("spec", help="ycb:<name>, pybullet:<name> or a mesh/URDF path")
+    p_show.add_argument("--out", required=True, type=Path, help="output PNG path")
+    p_show.add_argument("--scale", type=float, default=1.0)
+    p_show.set_defaults(func=cmd_show)
+
+    p_check = sub.add_parser("check", help="check and repair a mesh file; exit 1 if unusable")
+    p_check.add_argument("path", help="mesh or URDF file")
+    p_check.add_argument("--scale", type=float, default=1.0)
+    p_check.set_defaults(func=cmd_check)
+
+    p_dec = sub.add_parser("decompose", help="rewrite objects/cache/ (after a recipe change)")
+    p_dec.set_defaults(func=cmd_decompose)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from handsim.objects import catalogue_specs, load
+
+    header = ("spec", "ycb_id", "shape_tag", "category", "extents_mm", "mass_g")
+    rows = []
+    for spec in catalogue_specs():
+        obj = load(spec)
+        ext = "x".join(f"{v * 1000:.0f}" for v in obj.extents)
+        rows.append(
+            (spec, obj.ycb_id or "", obj.shape_tag, obj.category, ext, f"{obj.mass * 1000:.1f}")
+        )
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for r in [header, *rows]:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from handsim.objects import load
+    from handsim.objects.bullet import render_png
+
+    if args.out.suffix.lower() != ".png":
+        raise HandsimError(f"--out must end in .png, got {str(args.out)!r}")
+    obj = load(args.spec, scale=args.scale)
+    out = render_png(obj, args.out)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from handsim.objects import load
+
+    try:
+        obj = load(args.path, scale=args.scale)
+    except (HandsimError, OSError) as exc:
+        print(f"{args.path}: unusable: {exc}")
+        return 1
+    except Exception as exc:  # never a traceback for a bad file
+        print(f"{args.path}: unusable: {type(exc).__name__}: {exc}")
+        return 1
+    ext = " x ".join(f"{v * 1000:.1f}" for v in obj.extents)
+    print(
+        f"{args.path}: usable: {len(obj.mesh.faces)} faces, watertight, extents {ext} mm, "
+        f"volume {obj.volume * 1e6:.2f} cm^3, mass {obj.mass * 1000:.1f} g, category {obj.category}"
+    )
+    if not obj.repairs:
+        print("  no repairs needed")
+    for r in obj.repairs:
+        print(f"  {r}")
+    sys.stdout.flush()
+    return 0
+
+
+def cmd_decompose(args: argparse.Namespace) -> int:
+    from handsim.objects.loader import write_catalogue_decompositions
+
+    paths = write_catalogue_decompositions()
+    print(f"wrote {len(paths)} decompositions to {paths[0].parent}")
+    return 0

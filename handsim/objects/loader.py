@@ -1,0 +1,180 @@
+"""`load(spec)`: catalogue objects, pybullet_data objects, and user mesh/URDF files."""
+
+from __future__ import annotations
+
+import functools
+import logging
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from handsim.assets import asset_dir
+from handsim.config import DEFAULT_MU
+from handsim.errors import AssetError, HandsimError
+from handsim.objects import catalogue, recipes
+from handsim.objects.core import GraspObject
+from handsim.objects.repair import MESH_SUFFIXES, read_mesh_file
+
+log = logging.getLogger(__name__)
+
+#: Density assumed for a file without mass (kg/m^3, water).
+DEFAULT_DENSITY = 1000.0
+
+#: ``pybullet:<name>`` -> URDF inside pybullet_data
+PYBULLET_OBJECTS = {
+    "duck": "duck_vhacd.urdf",
+    "teddy": "teddy_vhacd.urdf",
+    "mug": "objects/mug.urdf",
+}
+
+
+def load(spec: str, scale: float = 1.0, seed: int = 0) -> GraspObject:
+    """Load an object.
+
+    spec : ``ycb:<id or name>`` (catalogue, e.g. ``ycb:025_mug``, ``ycb:mug``),
+        ``pybullet:duck|teddy|mug|random/NNN`` (pybullet_data, URDF scale applied), or a
+        path to an OBJ/STL/PLY/GLB/OFF mesh or an object URDF.
+    scale : uniform factor applied to the geometry (e.g. 0.001 for a file in mm); the
+        mass of a catalogue object scales with the volume.
+    seed : reserved for randomised sources; loading is deterministic.
+    """
+    if not isinstance(spec, str | Path) or not str(spec).strip():
+        raise HandsimError(f"spec must be a non-empty string, got {spec!r}")
+    if not (isinstance(scale, int | float) and np.isfinite(scale) and scale > 0):
+        raise HandsimError(f"scale must be a positive number, got {scale!r}")
+    del seed  # every current source is deterministic
+    text = str(spec).strip()
+    if text.startswith("ycb:"):
+        return _load_catalogue(text[4:], float(scale))
+    if text.startswith("pybullet:"):
+        return _load_pybullet(text[len("pybullet:") :], float(scale))
+    path = Path(text)
+    if path.suffix.lower() == ".urdf":
+        return _load_urdf(path, float(scale), spec=text)
+    if path.suffix.lower() in MESH_SUFFIXES or path.exists():
+        return _load_mesh(path, float(scale), spec=text)
+    raise HandsimError(
+        f"spec must be ycb:<name>, pybullet:<name> or a mesh/URDF path, got {text!r}"
+    )
+
+
+# ------------------------------------------------------------------ catalogue
+@functools.lru_cache(maxsize=64)
+def _build_entry(ycb_id: str) -> recipes.Built:
+    entry = catalogue.find(ycb_id)
+    return recipes.RECIPES[entry.recipe](**entry.recipe_kwargs())
+
+
+def _load_catalogue(name: str, scale: float) -> GraspObject:
+    entry = catalogue.find(name)
+    built = _build_entry(entry.ycb_id)
+    mesh = built.mesh
+    transform = trimesh.transformations.translation_matrix(-mesh.center_mass)
+    if scale != 1.0:
+        transform = np.diag([scale, scale, scale, 1.0]) @ transform
+    mesh.apply_transform(transform)
+    centred = built.transformed(transform)
+    shipped = asset_dir("objects") / "cache" / f"{entry.ycb_id}.obj" if scale == 1.0 else None
+    return GraspObject(
+        name=entry.key,
+        spec=entry.spec,
+        mesh=mesh,
+        mass=entry.mass * scale**3,
+        friction=DEFAULT_MU,
+        shape_tag=entry.tag,
+        ycb_id=entry.ycb_id,
+        repairs=(),
+        parts_fn=centred.parts,
+        shipped_decomposition=shipped,
+    )
+
+
+# ------------------------------------------------------------------ files
+def _centred(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    mesh.apply_translation(-mesh.center_mass)
+    return mesh
+
+
+def _load_mesh(
+    path: Path, scale: float, spec: str, mass: float | None = None, name: str | None = None
+) -> GraspObject:
+    mesh, repairs = read_mesh_file(path, scale)
+    mesh = _centred(mesh)
+    if mass is None:
+        mass = DEFAULT_DENSITY * mesh.volume
+        repairs.append(f"warning: no mass given; assumed density {DEFAULT_DENSITY:g} kg/m^3")
+    return GraspObject(
+        name=name or Path(path).stem,
+        spec=spec,
+        mesh=mesh,
+        mass=float(mass),
+        shape_tag="mesh",
+        repairs=tuple(repairs),
+    )
+
+
+def _load_urdf(path: Path, scale: float, spec: str, name: str | None = None) -> GraspObject:
+    """Object URDF: the first link's visual (else collision) mesh, its scale, its mass."""
+    if not path.is_file():
+        raise AssetError(f"URDF file not found: {str(path)!r}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise AssetError(f"cannot parse URDF {str(path)!r}: {exc}") from exc
+    link = root.find("link")
+    if link is None:
+        raise AssetError(f"URDF {str(path)!r} has no <link>")
+    geom = link.find("visual/geometry/mesh")
+    if geom is None:
+        geom = link.find("collision/geometry/mesh")
+    if geom is None or not geom.get("filename"):
+        raise AssetError(f"URDF {str(path)!r} has no mesh geometry in its first link")
+    filename = re.sub(r"^package://", "", geom.get("filename", ""))
+    mesh_path = (path.parent / filename).resolve()
+    s = [float(v) for v in geom.get("scale", "1 1 1").split()]
+    if len(set(s)) != 1:
+        raise AssetError(f"URDF mesh scale must be uniform, got {s}")
+    mass_el = link.find("inertial/mass")
+    mass = float(mass_el.get("value")) * scale**3 if mass_el is not None else None
+    return _load_mesh(mesh_path, s[0] * scale, spec=spec, mass=mass, name=name or path.stem)
+
+
+def _load_pybullet(name: str, scale: float) -> GraspObject:
+    import pybullet_data
+
+    root = Path(pybullet_data.getDataPath())
+    m = re.fullmatch(r"random/(\d{1,3})", name)
+    if m:
+        nnn = f"{int(m.group(1)):03d}"
+        urdf = root / "random_urdfs" / nnn / f"{nnn}.urdf"
+    elif name in PYBULLET_OBJECTS:
+        urdf = root / PYBULLET_OBJECTS[name]
+    else:
+        raise HandsimError(
+            f"pybullet object must be one of {sorted(PYBULLET_OBJECTS)} or random/NNN, got {name!r}"
+        )
+    if not urdf.is_file():
+        raise AssetError(f"pybullet_data has no {urdf.relative_to(root)}")
+    obj = _load_urdf(urdf, scale, spec=f"pybullet:{name}", name=name.replace("/", "_"))
+    return obj
+
+
+def write_catalogue_decompositions(out_dir: Path | None = None) -> list[Path]:
+    """Write every catalogue object's decomposition to ``objects/cache/<ycb_id>.obj``.
+
+    Run after changing a recipe (``handsim objects decompose``); loading checks the
+    mesh hash in each file's header and ignores a stale one.
+    """
+    from handsim.objects import decompose
+
+    out_dir = Path(out_dir) if out_dir is not None else asset_dir("objects") / "cache"
+    written = []
+    for entry in catalogue.entries():
+        obj = _load_catalogue(entry.ycb_id, 1.0)
+        parts, method = obj._compute_parts()
+        header = [f"mesh_sha256 {obj.mesh_hash}", f"method {method}", f"object {entry.ycb_id}"]
+        written.append(decompose.write_parts_obj(parts, out_dir / f"{entry.ycb_id}.obj", header))
+    return written
