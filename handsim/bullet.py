@@ -35,10 +35,17 @@ def load_hand_body(
     q: np.ndarray | None = None,
     fixed_base: bool = False,
     self_collision: bool = True,
+    merge_fixed_links: bool = False,
 ) -> BulletHand:
-    """Load ``hand`` into ``client`` at ``world_from_palm`` with posture ``q`` (15,)."""
+    """Load ``hand`` into ``client`` at ``world_from_palm`` with posture ``q`` (15,).
+
+    ``merge_fixed_links`` folds the massless keypoint and fingertip frames into their
+    parents (fewer bodies for the solver; those frames then have no link index).
+    """
     t = np.eye(4) if world_from_palm is None else np.asarray(world_from_palm, dtype=float)
     flags = p.URDF_USE_INERTIA_FROM_FILE
+    if merge_fixed_links:
+        flags |= p.URDF_MERGE_FIXED_LINKS
     if self_collision:
         flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
     body = p.loadURDF(

@@ -2,9 +2,12 @@
 
 Two representations of the hand's collision geometry:
 
-* **Sphere sets** (fast, batched): every capsule is covered by spheres of its radius
-  centred along its axis (spacing ≤ radius / 2, so the surface scallops by < 4 % of
-  the radius), and the palm box by spheres of half its thickness on its mid-plane.
+* **Sphere sets** (fast, batched, conservative): every capsule is covered by spheres
+  centred along its axis at spacing s ≤ r / 2, inflated to sqrt(r² + (s/2)²) so that
+  their union contains the capsule (over-estimate ≤ 3 % of r); the palm box by
+  spheres on its mid-plane grid (spacing s ≤ 6 mm) inflated to
+  sqrt(h² + 2 (s/2)²), h the half thickness, which contain the box's palmar and
+  dorsal faces (over-estimate ≤ 0.8 mm; the box's corners are rounded off).
   The clearance of a sphere is ``signed_distance(centre) - radius``, one batched SDF
   query per configuration. A link's clearance is the minimum over its spheres;
   negative means penetration (depth = -clearance).
@@ -36,16 +39,18 @@ class SphereSet:
 
 
 @functools.lru_cache(maxsize=8)
-def _sphere_set(hand: Hand, palm_spacing: float = 0.010) -> SphereSet:
+def _sphere_set(hand: Hand, palm_spacing: float = 0.006) -> SphereSet:
     link, centre, radius = [], [], []
     for cap in hand.capsules:
         li = hand.link_index(cap.link)
         length = float(np.linalg.norm(cap.p1 - cap.p0))
         n = max(2, int(np.ceil(length / (0.5 * cap.radius))) + 1)
+        step = length / (n - 1)
+        inflated = float(np.hypot(cap.radius, step / 2))
         for t in np.linspace(0.0, 1.0, n):
             link.append(li)
             centre.append(cap.p0 + t * (cap.p1 - cap.p0))
-            radius.append(cap.radius)
+            radius.append(inflated)
     for box in hand.boxes:
         li = hand.link_index(box.link)
         sx, sy, sz = box.size
@@ -55,11 +60,12 @@ def _sphere_set(hand: Hand, palm_spacing: float = 0.010) -> SphereSet:
         xs = np.linspace(-sx / 2 + r, sx / 2 - r, nx)
         ys = np.linspace(-sy / 2 + r, sy / 2 - r, ny)
         rot, t = box.link_from_shape[:3, :3], box.link_from_shape[:3, 3]
+        inflated = float(np.sqrt(r**2 + (xs[1] - xs[0]) ** 2 / 4 + (ys[1] - ys[0]) ** 2 / 4))
         for x in xs:
             for y in ys:
                 link.append(li)
                 centre.append(rot @ np.array([x, y, 0.0]) + t)
-                radius.append(r)
+                radius.append(inflated)
     link_arr = np.array(link)
     _, first = np.unique(link_arr, return_index=True)
     order = tuple(int(link_arr[i]) for i in sorted(first))

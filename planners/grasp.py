@@ -28,9 +28,12 @@ class Grasp:
     ----------
     world_from_palm : (4, 4) wrist (palm) pose in the object's frame (the object sits
         at the world origin with its centre of mass there).
-    q : (15,) joint coordinates (rad); z : (k,) synergy inputs.
+    q : (15,) joint coordinates (rad) of the planned (adaptively closed) posture.
+    z : (k,) synergy inputs commanded at the end of closing; the posture q lies
+        short of q̄ + S z where links met the object (underactuation).
     world_from_pregrasp : (4, 4) pose to start the approach from (no contact), or
         None to back off along the palm normal.
+    q_pregrasp : (15,) hand posture at the pre-grasp (rad), or None for the open pose.
     contacts : a :class:`handsim.contacts.Contacts` or None.
     metrics : a :class:`handsim.quality.QualityReport` or None.
     trace : stage records, in order.
@@ -41,6 +44,7 @@ class Grasp:
     q: np.ndarray
     z: np.ndarray = field(default_factory=lambda: np.zeros(0))
     world_from_pregrasp: np.ndarray | None = None
+    q_pregrasp: np.ndarray | None = None
     contacts: Any = None
     metrics: Any = None
     trace: tuple[StageRecord, ...] = ()

@@ -418,8 +418,9 @@ class SynergyPlanner(PlannerBase):
                 Grasp(
                     world_from_palm=t_contact,
                     q=result.q,
-                    z=basis.to_synergy(result.q),
+                    z=result.z_end,
                     world_from_pregrasp=t_pre,
+                    q_pregrasp=basis.to_joints(z_pre)[0],
                     contacts=contacts,
                     metrics=report,
                     trace=(pre_record, contact_record, fc_record),

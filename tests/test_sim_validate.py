@@ -41,13 +41,16 @@ def test_relative_motion_oracle():
     assert d == pytest.approx(50.0) and r == pytest.approx(20.0)
 
 
-def test_planned_posture_maps_z_with_the_basis(hand, grasp):
+def test_planned_posture_prefers_q_then_maps_z(hand, grasp):
     from handsim.synergy import santello
 
     z = np.array([-1.0, 0.3])
+    # The planned (adaptively closed) posture q wins when present ...
     g = dataclasses.replace(grasp, z=z)
-    np.testing.assert_allclose(planned_posture(hand, g), santello(2).to_joints(z)[0])
-    np.testing.assert_allclose(planned_posture(hand, grasp), grasp.q)  # empty z: q
+    np.testing.assert_allclose(planned_posture(hand, g), grasp.q)
+    # ... and z is mapped through the basis when the grasp has no q.
+    g_z = dataclasses.replace(grasp, z=z, q=np.zeros(0))
+    np.testing.assert_allclose(planned_posture(hand, g_z), santello(2).to_joints(z)[0])
     d = closing_direction(hand)
     assert np.abs(d).max() == pytest.approx(1.0)
     # −S[:, 0] closes: the finger flexions (mcp, pip) increase along it

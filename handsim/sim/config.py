@@ -65,6 +65,9 @@ class SimConfig:
     position_gain, velocity_gain : PyBullet POSITION_CONTROL gains (Kp, Kd).
     dip_position_gain : Kp of the DIPs, which track 2/3 · measured PIP each step.
     self_collision : collide the hand's links with each other (parents excluded).
+    merge_fixed_links : fold the massless keypoint/fingertip frames into their parent
+        links when loading (12 fewer bodies, about 20 % faster steps; off by default
+        because it changed the outcome of the reference power grasp).
     contact_stiffness, contact_damping : optional compliant hand contacts (N/m,
         N·s/m) on every hand link; 0 (default) keeps PyBullet's rigid contacts (a
         3e4 N/m pad spring was tried and held the test grasps worse).
@@ -115,6 +118,7 @@ class SimConfig:
     dip_position_gain: float = 0.3
     velocity_gain: float = 1.0
     self_collision: bool = True
+    merge_fixed_links: bool = False
     coupling_slack: float = 0.02
     contact_stiffness: float = 0.0
     contact_damping: float = 100.0

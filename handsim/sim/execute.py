@@ -96,8 +96,12 @@ def interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 
 
 def planned_posture(hand: Hand, grasp, basis: SynergyBasis | None = None) -> np.ndarray:
-    """The grasp's joint posture (15,): ``basis.to_joints(z)`` when ``z`` is given
-    (Santello's first k synergies by default), else ``grasp.q``."""
+    """The grasp's joint posture (15,): ``grasp.q`` (the planned, adaptively closed
+    posture) when present, else ``basis.to_joints(grasp.z)`` (Santello's first k
+    synergies by default)."""
+    q = getattr(grasp, "q", None)
+    if q is not None and np.size(q):
+        return hand.check_q(q, "grasp.q")[0]
     z = np.asarray(grasp.z if grasp.z is not None else [], dtype=float).reshape(-1)
     if z.size:
         if basis is None:

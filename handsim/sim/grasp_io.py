@@ -8,6 +8,7 @@ Schema (a JSON list; SI units unless a key names its unit)::
         "q": [15 numbers],                     # joints (rad), hand.joint_names order
         "z": [k numbers],                      # synergy inputs; empty: q is used
         "world_from_pregrasp": [[...]] | null, # optional approach start (m)
+        "q_pregrasp": [15 numbers] | null,     # optional posture at the pre-grasp (rad)
         "object": "sphere:55:58",              # optional object spec
         "planner": "name"                      # optional, informational
       }
@@ -32,6 +33,9 @@ def grasp_to_dict(grasp, object_spec: str | None = None) -> dict:
         "world_from_pregrasp": None
         if grasp.world_from_pregrasp is None
         else np.asarray(grasp.world_from_pregrasp, float).tolist(),
+        "q_pregrasp": None
+        if getattr(grasp, "q_pregrasp", None) is None
+        else np.asarray(grasp.q_pregrasp, float).tolist(),
         "planner": grasp.planner,
     }
     spec = object_spec or grasp.object_spec
@@ -65,11 +69,17 @@ def grasp_from_dict(entry: dict, where: str = "grasp"):
     if z.size > 15 or not np.all(np.isfinite(z)):
         raise HandsimError(f"{where}: z must be at most 15 finite numbers, got {z.size}")
     pre = entry.get("world_from_pregrasp")
+    q_pre = entry.get("q_pregrasp")
+    if q_pre is not None:
+        q_pre = np.asarray(q_pre, dtype=float)
+        if q_pre.shape != (15,) or not np.all(np.isfinite(q_pre)):
+            raise HandsimError(f"{where}: q_pregrasp must be 15 finite numbers (rad)")
     return Grasp(
         world_from_palm=_matrix(entry, "world_from_palm", where),
         q=q,
         z=z,
         world_from_pregrasp=None if pre is None else _matrix(entry, "world_from_pregrasp", where),
+        q_pregrasp=q_pre,
         planner=str(entry.get("planner", "")),
         object_spec=str(entry.get("object", "")),
     )

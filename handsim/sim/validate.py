@@ -171,7 +171,11 @@ def validate(
                     **base,
                 )
             sim_obj.reset_pose(world_from_object)
-            q_pre = hand.pose("open")
+            q_pre = (
+                hand.pose("open")
+                if getattr(grasp, "q_pregrasp", None) is None
+                else hand.check_q(grasp.q_pregrasp, "grasp.q_pregrasp")[0]
+            )
             world_from_pre = pregrasp_pose(grasp, world_from_object, cfg.pregrasp_backoff)
             if cfg.pose_noise_m or cfg.pose_noise_rad:  # the approach moves with the noise
                 world_from_pre = (

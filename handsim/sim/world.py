@@ -337,7 +337,13 @@ class World:
         c, cfg = self._require(), self.config
         t = np.asarray(world_from_palm, dtype=float)
         bh = bullet.load_hand_body(
-            hand, c, t, q, fixed_base=False, self_collision=cfg.self_collision
+            hand,
+            c,
+            t,
+            q,
+            fixed_base=False,
+            self_collision=cfg.self_collision,
+            merge_fixed_links=cfg.merge_fixed_links,
         )
         n = p.getNumJoints(bh.body, physicsClientId=c)
         p.setJointMotorControlArray(
