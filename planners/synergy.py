@@ -336,7 +336,9 @@ class SynergyPlanner(PlannerBase):
         grasps: list[Grasp] = []
         reasons: dict[str, int] = {}
         for idx in order:
-            if len(grasps) >= n_grasps:
+            # Keep executing candidates until n_grasps force-closure grasps are found;
+            # grasps without force closure fill the list only when candidates run out.
+            if sum(bool(g.metrics.force_closure) for g in grasps) >= n_grasps:
                 break
             ts = time.perf_counter()
             t_pre, z_pre, q_pre, q0_val = self._optimise(hand, obj, poses[idx], z_open)
@@ -434,7 +436,9 @@ class SynergyPlanner(PlannerBase):
                     object_spec=str(getattr(obj, "spec", "")),
                 )
             )
-        grasps.sort(key=lambda g: self._key(g.metrics), reverse=True)
+        grasps.sort(
+            key=lambda g: (bool(g.metrics.force_closure), *self._key(g.metrics)), reverse=True
+        )
         if not grasps:
             detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
             self.reason_ = f"no grasp from {len(order)} candidates ({kind}): {detail}"
