@@ -48,8 +48,8 @@ class PlannerBase:
         params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({params})"
 
-    #: why the last ``plan`` call returned fewer grasps than asked (empty when it did not)
-    last_reason: str = ""
+    #: set by ``plan``: why it returned fewer grasps than asked (empty when it did not)
+    reason_: str = ""
 
 
 def available() -> list[str]:

@@ -291,7 +291,8 @@ class SynergyPlanner(PlannerBase):
     def _key(report) -> tuple[float, float]:
         eps = report.epsilon_l1 if report.epsilon_l1 is not None else 0.0
         vol = report.gws_volume if report.gws_volume is not None else 0.0
-        return (float(eps), float(vol))
+        eps, vol = float(eps), float(vol)
+        return (eps if np.isfinite(eps) else 0.0, vol if np.isfinite(vol) else 0.0)
 
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:

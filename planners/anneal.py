@@ -1,0 +1,822 @@
+"""GraspIt!'s eigengrasp simulated-annealing planner (the reference baseline, issue 4).
+
+A re-implementation of GraspIt!'s ``SimAnnPlanner`` (Ciocarlie & Allen, "Hand posture
+subspaces for dexterous robotic grasping", IJRR 2009) over the hand state
+``x = (Tx, Ty, Tz, theta, phi, alpha, z_1..z_k)``: the wrist in GraspIt!'s axis-angle
+parametrisation (``PositionStateAA``: the approach frame — here the palm frame moved to
+the palm-centre keypoint — at ``(Tx, Ty, Tz)``, rotated by ``alpha`` about the axis of
+polar angle ``theta`` and azimuth ``phi``) and the eigengrasp (synergy) amplitudes.
+
+Algorithm, as in GraspIt!'s ``SimAnn::iterate``:
+
+* **Neighbour.** Every variable moves by ``y * max_jump`` with Ingber's distribution
+  ``y = sgn(u - 1/2) T ((1 + 1/T)^|2u - 1| - 1)``, ``u ~ U(0, 1)``, resampled until the
+  value is inside the variable's range (``phi`` is circular and wraps), at the
+  neighbour temperature ``T = T0 exp(-YC k^(1/YDIMS)) * NBR_ADJ``.
+* **Legality** = no collision: every sphere of the hand's sphere cover is outside the
+  object and no two fingers overlap. Up to ``max_attempts + 1`` neighbours are drawn;
+  if none is legal the iteration fails and ``k`` does not advance (GraspIt! returns
+  ``FAIL``).
+* **Metropolis.** A legal neighbour is accepted with ``P = 1`` if its energy is lower,
+  else ``P = exp((E_old - E_new) ERR_ADJ / T)`` with ``T = T0 exp(-HC k^(1/HDIMS))``;
+  ``k`` starts at ``K0`` and advances by one per legal neighbour.
+* **Best list.** Accepted states better than the worst of the list enter a list of
+  ``best_list_size`` (20) states unless a better state lies within ``unique_distance``
+  (0.2) of them (``EGPlanner::addToListOfUniqueSolutions``), with GraspIt!'s state
+  distance ``max(|dt| / object radius, 0.5 |d angle| / pi)``.
+
+Energies (GraspIt! ``ContactEnergy`` and ``PotentialQualityEnergy``), over the seven
+keypoints (5 fingertip pads, palm centre, forward palm) as virtual contacts, with
+``d`` the vector from the keypoint to its closest object point (mm) and ``n`` the
+outward pad normal:
+
+* ``"contact"``: ``E = mean_i ( |d_i| + 50 (1 - n_i . d_i / |d_i|) )``.
+* ``"potential_quality"``: a contact with ``cos theta_i = n_i . d_i / |d_i| >= 0.7`` and
+  ``|d_i| <= 50`` mm contributes its friction-cone wrenches scaled by
+  ``cos(pi |d_i| / 50) + 1``; a contact "counts" when that factor exceeds 0.25; with
+  at least 3 counting contacts ``E = -eps`` of the L1 wrench space of the scaled
+  wrenches (GraspIt! uses only the 3 force dimensions; ``pq_dims=6`` uses all six),
+  and ``E = 1`` otherwise (GraspIt!'s ``-gq`` with ``gq = -1``, also when the origin is
+  outside the hull).
+
+The annealing is sequential Metropolis, but proposals are evaluated in small batches
+by *pre-fetching*: several neighbours of the current state are drawn and evaluated
+with one batched FK/distance pass, then consumed in order; at the first accepted jump
+the rest (which assumed the old state) are discarded. The chain is the same process
+as one-at-a-time evaluation. Closest points for the energy come from a k-d tree over
+a dense surface sample of the object (``surface_samples`` points), so distances are
+approximate to about the sample spacing (~1 mm).
+
+At the end the best distinct states are executed like the synergy planner's stage 2
+(approach along the palm normal, adaptive closing along the first synergy, ≥ 3
+contacts with thumb opposition), scored with :func:`handsim.quality.evaluate` and
+ranked by (epsilon_l1, gws_volume).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial.transform import Rotation
+
+from handsim.collision import sphere_centres, sphere_set
+from handsim.config import DEFAULT_MU
+from handsim.contacts import friction_edges, tangent_frames
+from handsim.errors import HandsimError
+from handsim.quality import N_EDGES, hull_metrics
+from handsim.synergy import load_basis
+from planners.base import PlannerBase, check_n_grasps
+from planners.closing import (
+    CloseSettings,
+    approach,
+    close_hand,
+    extract_contacts,
+    finger_model,
+    opposition,
+)
+from planners.grasp import Grasp, StageRecord
+from planners.synergy import MAX_GRASP_WIDTH, MIN_OBJECT_EXTENT, object_frame
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AnnealSchedule:
+    """GraspIt!'s annealing constants (``SimAnn::setParameters``)."""
+
+    t0: float  #: DEF_T0, starting temperature
+    k0: int  #: DEF_K0, starting step of the schedule
+    yc: float  #: YC, cooling constant of the neighbour schedule
+    hc: float  #: HC, cooling constant of the acceptance schedule
+    ydims: float  #: YDIMS, dimensions of the neighbour schedule
+    hdims: float  #: HDIMS, dimensions of the acceptance schedule
+    nbr_adj: float  #: NBR_ADJ, neighbour temperature factor
+    err_adj: float  #: ERR_ADJ, energy scale of the acceptance test
+
+
+#: GraspIt!'s ``ANNEAL_DEFAULT`` ("work best over 8 dimensions"; energies of 1-100 mm).
+ANNEAL_DEFAULT = AnnealSchedule(
+    t0=1.0e6, k0=30000, yc=7.0, hc=7.0, ydims=8, hdims=8, nbr_adj=1.0, err_adj=1.0e-6
+)
+
+#: GraspIt!'s default step budget: ``EGPlanner::mMaxSteps = 100000`` with the schedule
+#: starting at ``K0 = 30000``, i.e. 70,000 annealing steps.
+DEFAULT_STEPS = 70000
+
+#: Energy of GraspIt!'s ``SimAnnPlanner`` current state before the first step.
+INITIAL_ENERGY = 1.0e8
+#: Worst energy admitted to a best list that is not full (``SimAnnPlanner::mainLoop``).
+LIST_ENERGY_LIMIT = 1.0e5
+
+#: Contact-energy weight of the normal misalignment (mm per unit of 1 - cos), 100 / 2.
+CONTACT_NORMAL_WEIGHT = 50.0
+#: Potential-quality virtual contacts: range (mm), cos threshold, counting factor.
+PQ_RANGE_MM = 50.0
+PQ_MIN_COS = 0.7
+PQ_COUNT_FACTOR = 0.25
+PQ_MIN_CONTACTS = 3
+
+ENERGIES = ("contact", "potential_quality")
+
+
+# ---------------------------------------------------------------------- schedule
+def cooling(t0: float, c: float, k: float, d: float) -> float:
+    """Ingber's cooling schedule ``T = t0 exp(-c k^(1/d))`` (``SimAnn::cooling``)."""
+    return float(t0 * math.exp(-c * float(k) ** (1.0 / d)))
+
+
+def ingber_step(u: np.ndarray, temperature: float) -> np.ndarray:
+    """Ingber's neighbour distribution ``y`` in [-1, 1] from uniforms ``u`` in [0, 1].
+
+    ``y = sgn(u - 1/2) T ((1 + 1/T)^|2u - 1| - 1)`` (``SimAnn::neighborDistribution``):
+    ``|y|`` is log-uniform between about T and 1, so most steps are tiny and a few are
+    as large as the variable's max jump.
+    """
+    u = np.asarray(u, dtype=float)
+    v = np.abs(2.0 * u - 1.0)
+    y = temperature * np.expm1(v * math.log1p(1.0 / temperature))
+    return np.where(u < 0.5, -y, y)
+
+
+def metropolis_probability(e_old: float, e_new: float, temperature: float) -> float:
+    """``SimAnn::prob``: 1 for a lower energy, else ``exp((e_old - e_new) / T)``."""
+    if e_new < e_old:
+        return 1.0
+    return math.exp((e_old - e_new) / temperature)
+
+
+# ---------------------------------------------------------------------- energies
+def contact_energy(dist_mm: np.ndarray, cos: np.ndarray) -> np.ndarray:
+    """GraspIt!'s contact energy (N,) from distances (N, K) in mm and cosines (N, K)."""
+    return np.mean(np.abs(dist_mm) + CONTACT_NORMAL_WEIGHT * (1.0 - cos), axis=-1)
+
+
+def potential_quality_factor(dist_mm: np.ndarray, cos: np.ndarray) -> np.ndarray:
+    """Wrench scale of a virtual contact: ``cos(pi d / 50) + 1`` in range, else 0."""
+    dist_mm = np.asarray(dist_mm, dtype=float)
+    cos = np.asarray(cos, dtype=float)
+    ok = (cos >= PQ_MIN_COS) & (dist_mm <= PQ_RANGE_MM)
+    return np.where(ok, np.cos(np.pi * dist_mm / PQ_RANGE_MM) + 1.0, 0.0)
+
+
+def potential_quality_energy(
+    points: np.ndarray,
+    normals: np.ndarray,
+    factors: np.ndarray,
+    centre: np.ndarray,
+    characteristic_length: float,
+    mu: float,
+    dims: int = 3,
+    n_edges: int = N_EDGES,
+) -> float:
+    """GraspIt!'s potential-quality energy of one state.
+
+    points, normals : (K, 3) virtual contacts on the hand (m) and their force
+    directions; factors : (K,) from :func:`potential_quality_factor`. Returns ``-eps``
+    of the hull of the scaled friction-cone wrenches when at least 3 factors exceed
+    0.25 and the origin is inside, else 1.
+    """
+    factors = np.asarray(factors, dtype=float)
+    if int(np.count_nonzero(factors > PQ_COUNT_FACTOR)) < PQ_MIN_CONTACTS:
+        return 1.0
+    use = factors > 0.0
+    frames = tangent_frames(points[use], normals[use], centre)
+    edges = friction_edges(frames, mu, n_edges) * factors[use, None, None]  # (m, g, 3)
+    if dims == 3:
+        w = edges.reshape(-1, 3)
+        try:
+            hull = ConvexHull(w, qhull_options="QJ")
+        except (QhullError, ValueError):
+            return 1.0
+        eps = float(np.min(-hull.equations[:, -1]))
+        return -eps if eps > 0.0 else 1.0
+    torques = np.cross(points[use][:, None, :] - centre, edges) / characteristic_length
+    res = hull_metrics(np.concatenate([edges, torques], axis=2).reshape(-1, 6))
+    return -res.epsilon if res.epsilon > 0.0 else 1.0
+
+
+# ---------------------------------------------------------------------- state space
+@dataclass(frozen=True)
+class StateSpace:
+    """Search variables: lower/upper bounds, max jumps, circular flags (6 + k,)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    jump: np.ndarray
+    circular: np.ndarray
+    names: tuple[str, ...] = field(default=())
+
+    @property
+    def range(self) -> np.ndarray:
+        return self.upper - self.lower
+
+
+def neighbours(
+    x: np.ndarray, space: StateSpace, temperatures: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """Neighbours (B, n) of state ``x`` (n,), one per temperature (B,).
+
+    Every variable moves (``SimAnn::variableNeighbor``); out-of-range values are
+    redrawn (circular ones wrap first).
+    """
+    b = len(temperatures)
+    out = np.empty((b, x.size))
+    todo = np.ones((b, x.size), dtype=bool)
+    for _ in range(100):
+        rows, cols = np.nonzero(todo)
+        if rows.size == 0:
+            break
+        u = rng.random(rows.size)
+        temp = temperatures[rows]
+        y = temp * np.expm1(np.abs(2.0 * u - 1.0) * np.log1p(1.0 / temp))
+        y = np.where(u < 0.5, -y, y)
+        v = x[cols] + y * space.jump[cols]
+        circ = space.circular[cols]
+        rng_c = space.range[cols]
+        v = np.where(circ & (v > space.upper[cols]), v - rng_c, v)
+        v = np.where(circ & (v < space.lower[cols]), v + rng_c, v)
+        ok = (v >= space.lower[cols]) & (v <= space.upper[cols])
+        out[rows[ok], cols[ok]] = v[ok]
+        todo[rows[ok], cols[ok]] = False
+    if todo.any():  # pragma: no cover - needs 100 misses in a row
+        rows, cols = np.nonzero(todo)
+        out[rows, cols] = np.clip(x[cols], space.lower[cols], space.upper[cols])
+    return out
+
+
+def rotations_from_state(x: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations from the (theta, phi, alpha) columns 3:6 of states (N, n)."""
+    theta, phi, alpha = x[:, 3], x[:, 4], x[:, 5]
+    axis = np.stack(
+        [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1
+    )
+    return Rotation.from_rotvec(axis * alpha[:, None]).as_matrix()
+
+
+def state_from_rotation(rot: np.ndarray) -> tuple[float, float, float]:
+    """(theta, phi, alpha) of a rotation (``PositionStateAA::setTran``)."""
+    rv = Rotation.from_matrix(rot).as_rotvec()
+    alpha = float(np.linalg.norm(rv))
+    if alpha < 1e-12:
+        return math.pi / 2.0, 0.0, 0.0
+    axis = rv / alpha
+    if alpha > math.pi:
+        alpha, axis = 2 * math.pi - alpha, -axis
+    if abs(axis[0]) > 1e-7 or abs(axis[1]) > 1e-7:
+        phi = math.atan2(axis[1], axis[0])
+        theta = math.atan2(math.hypot(axis[0], axis[1]), axis[2])
+    else:
+        phi, theta = 0.0, (0.0 if axis[2] > 0 else math.pi)
+    return theta, phi, alpha
+
+
+def state_distance(
+    t1: np.ndarray, r1: np.ndarray, t2: np.ndarray, r2: np.ndarray, radius: float
+) -> float:
+    """GraspIt!'s ``HandObjectState::distance``: max(|dt| / radius, 0.5 |angle| / pi)."""
+    d = float(np.linalg.norm(t1 - t2)) / radius
+    cos = (np.trace(r1 @ r2.T) - 1.0) / 2.0
+    angle = math.acos(min(1.0, max(-1.0, cos)))
+    return max(d, 0.5 * angle / math.pi)
+
+
+@dataclass
+class PoolEntry:
+    """A state of the best list."""
+
+    x: np.ndarray
+    energy: float
+    step: int
+    time_s: float
+    rotation: np.ndarray
+    translation: np.ndarray
+
+
+@functools.lru_cache(maxsize=8)
+def _capsule_pairs(hand) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Phalanx capsules: link index (C,), end points (C, 3) x 2 in the link frame, and the
+    index pairs (P,) x 2 of capsules on different fingers."""
+    fm = finger_model(hand)
+    caps = [c for c in hand.capsules if fm.link_finger[hand.link_index(c.link)] != "palm"]
+    link = np.array([hand.link_index(c.link) for c in caps])
+    p0 = np.array([c.p0 for c in caps])
+    p1 = np.array([c.p1 for c in caps])
+    radius = np.array([c.radius for c in caps])
+    finger = [fm.link_finger[int(li)] for li in link]
+    pairs = [
+        (a, b) for a in range(len(caps)) for b in range(a + 1, len(caps)) if finger[a] != finger[b]
+    ]
+    i = np.array([a for a, _ in pairs], dtype=int)
+    j = np.array([b for _, b in pairs], dtype=int)
+    return link, p0, p1, radius, np.stack([i, j])
+
+
+def segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Distances (...) between segments a0-a1 and b0-b1 (..., 3) (Ericson, 5.1.9)."""
+    d1 = a1 - a0
+    d2 = b1 - b0
+    r = a0 - b0
+    a = np.einsum("...i,...i->...", d1, d1)
+    e = np.einsum("...i,...i->...", d2, d2)
+    f = np.einsum("...i,...i->...", d2, r)
+    c = np.einsum("...i,...i->...", d1, r)
+    b = np.einsum("...i,...i->...", d1, d2)
+    denom = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denom > 1e-18, np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)
+        t = (b * s + f) / np.maximum(e, 1e-18)
+        s = np.where(t < 0.0, np.clip(-c / np.maximum(a, 1e-18), 0.0, 1.0), s)
+        s = np.where(t > 1.0, np.clip((b - c) / np.maximum(a, 1e-18), 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    diff = a0 + s[..., None] * d1 - b0 - t[..., None] * d2
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+
+
+# ---------------------------------------------------------------------- planner
+class AnnealPlanner(PlannerBase):
+    """GraspIt!'s eigengrasp simulated annealing, then stage-2 closing and scoring.
+
+    Parameters
+    ----------
+    k : number of synergy (eigengrasp) amplitudes searched (1 to 15).
+    basis : "santello" or a path to a saved basis.
+    steps : annealing steps (legal neighbours); GraspIt!'s default 70,000.
+    energy : "contact" or "potential_quality".
+    t0, k0, yc, hc, ydims, hdims, nbr_adj, err_adj : the annealing schedule
+        (GraspIt!'s ANNEAL_DEFAULT).
+    max_attempts : extra neighbour draws per step when one is illegal (GraspIt!: 10).
+    best_list_size, unique_distance : GraspIt!'s best list (20 states, 0.2 apart).
+    n_close : best-list states executed and scored at the end, at most.
+    translation_limit : |Tx|, |Ty|, |Tz| bound of the approach frame (m); GraspIt!
+        uses 250 mm.
+    translation_jump : max jump of Tx, Ty, Tz (m); GraspIt!: 150 mm.
+    start_distance : gap between the object's bounding sphere and the palm centre of
+        the starting state (m); the start pose faces the object from a seeded direction.
+    z_limit : synergy amplitudes range over [-z_limit, z_limit] with max jump
+        z_limit / 2 (GraspIt!'s eigengrasp range without predefined limits, [-4, 4];
+        the santello columns are unit vectors, like GraspIt!'s eigengrasps).
+    pq_dims : wrench dimensions of the potential-quality energy (3 as GraspIt!, or 6).
+    surface_samples : surface points of the k-d tree used for the energies' closest
+        points.
+    batch : most neighbours evaluated together by pre-fetching.
+    mu, model : friction coefficient and contact model used for scoring (and mu for
+        the potential-quality energy).
+    """
+
+    name = "anneal"
+
+    def __init__(
+        self,
+        *,
+        k: int = 4,
+        basis: str = "santello",
+        steps: int = DEFAULT_STEPS,
+        energy: str = "contact",
+        t0: float = ANNEAL_DEFAULT.t0,
+        k0: int = ANNEAL_DEFAULT.k0,
+        yc: float = ANNEAL_DEFAULT.yc,
+        hc: float = ANNEAL_DEFAULT.hc,
+        ydims: float = ANNEAL_DEFAULT.ydims,
+        hdims: float = ANNEAL_DEFAULT.hdims,
+        nbr_adj: float = ANNEAL_DEFAULT.nbr_adj,
+        err_adj: float = ANNEAL_DEFAULT.err_adj,
+        max_attempts: int = 10,
+        best_list_size: int = 20,
+        unique_distance: float = 0.2,
+        n_close: int = 20,
+        translation_limit: float = 0.25,
+        translation_jump: float = 0.15,
+        start_distance: float = 0.08,
+        z_limit: float = 4.0,
+        pq_dims: int = 3,
+        surface_samples: int = 20000,
+        batch: int = 32,
+        mu: float = DEFAULT_MU,
+        model: str = "hard",
+    ):
+        self.k = k
+        self.basis = basis
+        self.steps = steps
+        self.energy = energy
+        self.t0 = t0
+        self.k0 = k0
+        self.yc = yc
+        self.hc = hc
+        self.ydims = ydims
+        self.hdims = hdims
+        self.nbr_adj = nbr_adj
+        self.err_adj = err_adj
+        self.max_attempts = max_attempts
+        self.best_list_size = best_list_size
+        self.unique_distance = unique_distance
+        self.n_close = n_close
+        self.translation_limit = translation_limit
+        self.translation_jump = translation_jump
+        self.start_distance = start_distance
+        self.z_limit = z_limit
+        self.pq_dims = pq_dims
+        self.surface_samples = surface_samples
+        self.batch = batch
+        self.mu = mu
+        self.model = model
+
+    # ------------------------------------------------------------------ checks
+    def _validate(self) -> None:
+        def integer(name: str, lo: int) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
+                raise HandsimError(f"{name} must be an integer >= {lo}, got {v!r}")
+
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.number) or not v > 0:
+                raise HandsimError(f"{name} must be a number > 0, got {v!r}")
+
+        if not isinstance(self.k, int | np.integer) or not 1 <= self.k <= 15:
+            raise HandsimError(f"k must be an integer from 1 to 15, got {self.k!r}")
+        for name in ("steps", "best_list_size", "n_close", "batch", "surface_samples"):
+            integer(name, 1)
+        integer("max_attempts", 0)
+        integer("k0", 0)
+        for name in (
+            "t0",
+            "yc",
+            "hc",
+            "ydims",
+            "hdims",
+            "nbr_adj",
+            "err_adj",
+            "unique_distance",
+            "translation_limit",
+            "translation_jump",
+            "start_distance",
+            "z_limit",
+        ):
+            positive(name)
+        if self.energy not in ENERGIES:
+            raise HandsimError(f"energy must be one of {ENERGIES}, got {self.energy!r}")
+        if self.pq_dims not in (3, 6):
+            raise HandsimError(f"pq_dims must be 3 or 6, got {self.pq_dims!r}")
+        if self.model not in ("hard", "soft"):
+            raise HandsimError(f"model must be 'hard' or 'soft', got {self.model!r}")
+        if not self.mu >= 0:
+            raise HandsimError(f"mu must be >= 0, got {self.mu!r}")
+
+    # ------------------------------------------------------------------ set-up
+    def _space(self, basis) -> StateSpace:
+        lim, jump = float(self.translation_limit), float(self.translation_jump)
+        z_hi = np.full(basis.k, float(self.z_limit))
+        z_lo = -z_hi
+        lower = np.r_[np.full(3, -lim), 0.0, -np.pi, 0.0, z_lo]
+        upper = np.r_[np.full(3, lim), np.pi, np.pi, np.pi, z_hi]
+        # GraspIt!: theta pi/5, phi pi/2 (circular), alpha pi/2; eigengrasps range / 4
+        jumps = np.r_[np.full(3, jump), np.pi / 5, np.pi / 2, np.pi / 2, (z_hi - z_lo) / 4]
+        circular = np.zeros(lower.size, dtype=bool)
+        circular[4] = True
+        names = ("Tx", "Ty", "Tz", "theta", "phi", "alpha", *(f"z{i + 1}" for i in range(basis.k)))
+        return StateSpace(lower, upper, jumps, circular, names)
+
+    def _start(self, hand, obj, rng, basis, space, z_open, radius) -> np.ndarray:
+        """A seeded start: palm centre ``start_distance`` off the bounding sphere, facing
+        the centre, hand open."""
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        hint = rng.normal(size=3)
+        zc = u  # palm frame +z points away from the object: the palm (-z) faces it
+        xc = hint - (hint @ zc) * zc
+        xc /= np.linalg.norm(xc)
+        rot = np.column_stack([xc, np.cross(zc, xc), zc])
+        t = np.clip(u * (radius + self.start_distance), space.lower[:3], space.upper[:3])
+        theta, phi, alpha = state_from_rotation(rot)
+        x = np.r_[t, theta, phi, alpha, np.clip(z_open, space.lower[6:], space.upper[6:])]
+        return x
+
+    def _poses(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """world_from_palm (N, 4, 4) and rotations (N, 3, 3) of states (N, n)."""
+        rot = rotations_from_state(x)
+        poses = np.tile(np.eye(4), (len(x), 1, 1))
+        poses[:, :3, :3] = rot
+        poses[:, :3, 3] = x[:, :3] - np.einsum("nij,j->ni", rot, self._palm_centre)
+        return poses, rot
+
+    def _evaluate(self, hand, obj, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Legality (N,) and energy (N,) of states (N, n), one batched FK pass."""
+        basis = self._basis
+        poses, _ = self._poses(x)
+        q, _ = basis.to_joints(x[:, 6:])
+        lp = hand.link_poses(q, poses)  # (N, L, 4, 4)
+        s = sphere_set(hand)
+        centres = sphere_centres(hand, lp)  # (N, S, 3)
+        n = len(x)
+        gap = obj.signed_distance(centres.reshape(-1, 3)).reshape(n, -1) - s.radius
+        legal = gap.min(axis=1) >= 0.0
+        link, p0, p1, radius, (i, j) = self._capsules
+        t = lp[:, link]  # (N, C, 4, 4)
+        e0 = np.einsum("ncij,cj->nci", t[..., :3, :3], p0) + t[..., :3, 3]
+        e1 = np.einsum("ncij,cj->nci", t[..., :3, :3], p1) + t[..., :3, 3]
+        self_gap = segment_distances(e0[:, i], e1[:, i], e0[:, j], e1[:, j]) - radius[i] - radius[j]
+        legal &= self_gap.min(axis=1) >= 0.0
+        energy = np.full(n, np.inf)
+        if not legal.any():
+            return legal, energy
+        kp = lp[legal][:, self._kp_index]  # (m, 7, 4, 4)
+        pos = kp[..., :3, 3]
+        nrm = kp[..., :3, 2]
+        _, idx = self._tree.query(pos.reshape(-1, 3))
+        d = (self._surface[idx].reshape(pos.shape) - pos) * 1e3  # mm
+        dist = np.linalg.norm(d, axis=-1)
+        cos = np.einsum("mki,mki->mk", nrm, d) / np.maximum(dist, 1e-9)
+        if self.energy == "contact":
+            energy[legal] = contact_energy(dist, cos)
+        else:
+            factors = potential_quality_factor(dist, cos)
+            vals = [
+                potential_quality_energy(
+                    pos[m], nrm[m], factors[m], self._centre, self._length, self.mu, self.pq_dims
+                )
+                for m in range(len(pos))
+            ]
+            energy[legal] = vals
+        return legal, energy
+
+    # ------------------------------------------------------------------ annealing
+    def _anneal(self, hand, obj, rng, x0: np.ndarray, t_start: float):
+        space = self._space_
+        radius = self._radius
+        x = x0.copy()
+        e = INITIAL_ENERGY
+        k = int(self.k0)
+        steps_done = proposals = accepted = illegal = failed = 0
+        run_illegal = 0
+        max_proposals = int(self.steps) * (int(self.max_attempts) + 1)
+        pool: list[PoolEntry] = []
+        best_e, best_t, best_step = math.inf, 0.0, 0
+        rate = 0.5  # running acceptance rate: sets the pre-fetch batch size
+        start_legal, start_energy = self._evaluate(hand, obj, x[None])
+        while steps_done < self.steps and proposals < max_proposals:
+            left = min(int(self.steps) - steps_done, max_proposals - proposals)
+            b = int(min(self.batch, left, max(1, math.ceil(1.5 / max(rate, 1e-3)))))
+            temps = np.array(
+                [cooling(self.t0, self.yc, k + i, self.ydims) * self.nbr_adj for i in range(b)]
+            )
+            cand = neighbours(x, space, temps, rng)
+            legal, energy = self._evaluate(hand, obj, cand)
+            jumped = False
+            used = 0
+            for i in range(b):
+                used += 1
+                proposals += 1
+                if not legal[i]:
+                    illegal += 1
+                    run_illegal += 1
+                    if run_illegal > self.max_attempts:  # SimAnn::iterate returns FAIL
+                        failed += 1
+                        run_illegal = 0
+                    continue
+                run_illegal = 0
+                temp = cooling(self.t0, self.hc, k, self.hdims)
+                p = metropolis_probability(self.err_adj * e, self.err_adj * energy[i], temp)
+                u = rng.random()
+                k += 1
+                steps_done += 1
+                if p > u:
+                    accepted += 1
+                    x = cand[i].copy()
+                    e = float(energy[i])
+                    now = time.perf_counter() - t_start
+                    if e < best_e:
+                        best_e, best_t, best_step = e, now, steps_done
+                    self._insert(pool, x, e, steps_done, now, radius)
+                    jumped = True
+                    break
+                if steps_done >= self.steps:
+                    break
+            rate = 0.9 * rate + 0.1 * (1.0 / used if jumped else 0.0)
+        stats = {
+            "start_legal": float(start_legal[0]),
+            "start_energy": float(start_energy[0]),
+            "steps": steps_done,
+            "proposals": proposals,
+            "accepted": accepted,
+            "illegal": illegal,
+            "failed_iterations": failed,
+            "final_k": k,
+            "final_temperature": cooling(self.t0, self.hc, k, self.hdims),
+            "best_energy": best_e,
+            "time_to_best_energy_s": best_t,
+            "best_energy_step": best_step,
+        }
+        return pool, stats
+
+    def _insert(self, pool: list[PoolEntry], x, e, step, now, radius) -> None:
+        """GraspIt!'s best list: keep ``best_list_size`` distinct low-energy states."""
+        worst = LIST_ENERGY_LIMIT if len(pool) < self.best_list_size else pool[-1].energy
+        if not e < worst:
+            return
+        _, rot = self._poses(x[None])
+        entry = PoolEntry(x.copy(), e, step, now, rot[0], x[:3].copy())
+        keep = []
+        for other in pool:
+            d = state_distance(
+                entry.translation, entry.rotation, other.translation, other.rotation, radius
+            )
+            if d < self.unique_distance:
+                if e < other.energy:
+                    continue  # the new state replaces the old one
+                return  # a better state is already there
+            keep.append(other)
+        keep.append(entry)
+        keep.sort(key=lambda s: s.energy)
+        pool[:] = keep[: self.best_list_size]
+
+    # ------------------------------------------------------------------ stage 2
+    def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
+        basis = self._basis
+        settings = self._settings
+        q_pre, _ = basis.to_joints(z_pre)
+        t_contact, why = approach(hand, obj, q_pre, t_pre, settings)
+        if t_contact is None:
+            return None, why
+        direction = np.zeros(basis.k)
+        direction[0] = -1.0
+        result = close_hand(hand, obj, basis, z_pre, t_contact, direction, settings)
+        contacts = extract_contacts(hand, obj, result, t_contact, settings, self.mu, self.model)
+        if contacts.n < 3:
+            return None, f"closing made {contacts.n} contact(s), need >= 3"
+        if not opposition(contacts):
+            return None, "no thumb opposition among the contacts"
+        if result.penetration > settings.max_penetration + 1e-6:
+            return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
+        return (t_contact, result, contacts), ""
+
+    def _score(self, hand, obj, t, result, contacts):
+        from handsim.quality import evaluate
+
+        stub = Grasp(
+            world_from_palm=t, q=result.q, z=self._basis.to_synergy(result.q), contacts=contacts
+        )
+        return evaluate(hand, obj, stub, basis=self._basis)
+
+    @staticmethod
+    def _key(report) -> tuple[float, float]:
+        eps = report.epsilon_l1 if report.epsilon_l1 is not None else 0.0
+        vol = report.gws_volume if report.gws_volume is not None else 0.0
+        eps = 0.0 if not np.isfinite(eps) else eps
+        vol = 0.0 if not np.isfinite(vol) else vol
+        return (float(eps), float(vol))
+
+    # ------------------------------------------------------------------ plan
+    def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
+        """Ranked grasps (best first); [] with ``self.reason_`` when none is found."""
+        n_grasps = check_n_grasps(n_grasps)
+        self._validate()
+        self.reason_ = ""
+        self.stats_: dict[str, float] = {}
+        t_start = time.perf_counter()
+        rng = np.random.default_rng(seed)
+
+        _, extents = object_frame(obj)
+        if extents[0] < MIN_OBJECT_EXTENT:
+            self.reason_ = (
+                f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
+                f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
+            )
+            return []
+        if extents[2] > MAX_GRASP_WIDTH:
+            self.reason_ = (
+                f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
+                f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
+            )
+            return []
+
+        basis = self._basis = load_basis(self.basis, self.k)
+        self._settings = CloseSettings()
+        self._space_ = self._space(basis)
+        self._capsules = _capsule_pairs(hand)
+        self._kp_index = np.array([hand.link_index(n) for n in hand.keypoint_names])
+        self._palm_centre = hand.keypoints(basis.mean)[0][hand.keypoint_names.index("palm_centre")]
+        self._centre = np.asarray(getattr(obj, "center_mass", np.zeros(3)), dtype=float)
+        self._length = float(obj.characteristic_length)
+        vertices = np.asarray(obj.mesh.vertices, dtype=float)
+        self._radius = float(np.linalg.norm(vertices - self._centre, axis=1).max())
+        surface, _ = obj.sample_surface(int(self.surface_samples), seed=int(rng.integers(2**31)))
+        self._surface = np.asarray(surface, dtype=float)
+        self._tree = cKDTree(self._surface)
+
+        z_open = basis.to_synergy(hand.pose("open"))
+        x0 = self._start(hand, obj, rng, basis, self._space_, z_open, self._radius)
+        setup_time = time.perf_counter() - t_start
+
+        # Stage "anneal".
+        ta = time.perf_counter()
+        pool, stats = self._anneal(hand, obj, rng, x0, t_start)
+        anneal_time = time.perf_counter() - ta
+        stats["anneal_time_s"] = anneal_time
+        stats["setup_time_s"] = setup_time
+        self.stats_ = stats
+        if not pool:
+            self.reason_ = (
+                f"annealing found no legal state in {stats['proposals']} "
+                f"proposals ({stats['illegal']} illegal)"
+            )
+            return []
+
+        # Stages "contact" and "force_closure": close the best distinct states.
+        grasps: list[Grasp] = []
+        reasons: dict[str, int] = {}
+        for entry in pool[: self.n_close]:
+            poses, _ = self._poses(entry.x[None])
+            t_pre, z_pre = poses[0], entry.x[6:].copy()
+            q_pre, _ = basis.to_joints(z_pre)
+            anneal_record = StageRecord(
+                "anneal",
+                t_pre,
+                q_pre,
+                z_pre,
+                {
+                    "energy": entry.energy,
+                    "steps": float(stats["steps"]),
+                    "found_step": float(entry.step),
+                    "found_time_s": entry.time_s,
+                    "best_energy": float(stats["best_energy"]),
+                    "time_to_best_energy_s": float(stats["time_to_best_energy_s"]),
+                },
+                anneal_time,
+            )
+            tc = time.perf_counter()
+            executed, why = self._execute(hand, obj, t_pre, z_pre)
+            if executed is None:
+                reasons[why] = reasons.get(why, 0) + 1
+                continue
+            t_contact, result, contacts = executed
+            contact_time = time.perf_counter() - tc
+            tf = time.perf_counter()
+            report = self._score(hand, obj, t_contact, result, contacts)
+            fc_time = time.perf_counter() - tf
+            eps, vol = self._key(report)
+            z_final = basis.to_synergy(result.q)
+            contact_record = StageRecord(
+                "contact",
+                t_contact,
+                result.q,
+                z_final,
+                {
+                    "Q1": float(np.linalg.norm(result.q - result.q_ref)),
+                    "n_contacts": float(contacts.n),
+                    "penetration_mm": result.penetration * 1e3,
+                },
+                contact_time,
+            )
+            fc_record = StageRecord(
+                "force_closure",
+                t_contact,
+                result.q,
+                z_final,
+                {
+                    "epsilon_l1": eps,
+                    "gws_volume": vol,
+                    "force_closure": float(bool(report.force_closure)),
+                },
+                fc_time,
+            )
+            grasps.append(
+                Grasp(
+                    world_from_palm=t_contact,
+                    q=result.q,
+                    z=z_final,
+                    world_from_pregrasp=t_pre,
+                    contacts=contacts,
+                    metrics=report,
+                    trace=(anneal_record, contact_record, fc_record),
+                    planner=self.name,
+                    params=self.get_params(),
+                    stage_times={
+                        "anneal": anneal_time,
+                        "contact": contact_time,
+                        "force_closure": fc_time,
+                    },
+                    object_spec=str(getattr(obj, "spec", "")),
+                )
+            )
+        grasps.sort(key=lambda g: self._key(g.metrics), reverse=True)
+        if not grasps:
+            detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
+            self.reason_ = (
+                f"no grasp from {min(len(pool), self.n_close)} annealed states "
+                f"(best energy {stats['best_energy']:.3g}): {detail}"
+            )
+        elif len(grasps) < n_grasps:
+            self.reason_ = f"found {len(grasps)} of {n_grasps} grasps"
+        log.info(
+            "anneal planner: %d grasps, %d steps in %.2f s",
+            len(grasps),
+            stats["steps"],
+            time.perf_counter() - t_start,
+        )
+        return grasps[:n_grasps]
