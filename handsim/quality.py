@@ -444,10 +444,12 @@ def _solve(problem: Any) -> str:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # inaccuracy shows in the status
-            problem.solve(solver=SOLVER)
+            # No warm start: a re-solved cached problem must not depend on what it
+            # solved before (same grasp, same numbers, whatever ran earlier).
+            problem.solve(solver=SOLVER, warm_start=False)
     except cp.SolverError:
         log.info("%s failed; retrying with %s", SOLVER, FALLBACK_SOLVER)
-        problem.solve(solver=FALLBACK_SOLVER)
+        problem.solve(solver=FALLBACK_SOLVER, warm_start=False)
     return str(problem.status)
 
 

@@ -1,0 +1,444 @@
+"""Benchmark configs: the TOML schema, validation and the embedded default.
+
+A config is validated completely before any work starts: unknown keys, planners that
+do not exist or take no such parameter, object patterns that match nothing and
+missing files all raise :class:`handsim.errors.HandsimError` naming the culprit.
+
+Schema (every key but ``objects`` and ``planners`` is optional)::
+
+    name = "ycb_like"          # label written to the manifest
+    objects = ["ycb:*", "pybullet:duck", "meshes/*.obj"]   # see handsim.bench.specs
+    scale = 1.0                # object scale factor
+    grasps = 5                 # grasps asked of each planner per (object, seed)
+    seeds = [0, 1, 2]          # or an int n meaning 0 … n-1
+    protocol = "disturb"       # validation protocol: "disturb", "lift" or "none"
+    demo = false               # render a GIF of the best grasp per object
+    timeout_s = 900            # a trial running longer becomes an error row (local pool)
+    on_missing_planner = "error"   # or "skip": leave out registry planners not installed
+
+    [[planners]]
+    name = "synergy"           # registry name (planners.base.REGISTRY) or "module:Class"
+    label = "synergy"          # column value in the tables (default: name)
+    params = {}                # keyword arguments of the planner
+    quick_params = {}          # overrides applied by --quick
+
+    [quick]                    # what --quick changes (defaults shown)
+    objects = []               # default: one object per recipe (shape family), at most 6
+    grasps = 2
+    seeds = [0]
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import inspect
+import logging
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from handsim.bench.specs import expand_objects
+from handsim.errors import HandsimError
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS = ("disturb", "lift", "none")
+TOP_KEYS = {
+    "name",
+    "objects",
+    "scale",
+    "grasps",
+    "seeds",
+    "protocol",
+    "demo",
+    "timeout_s",
+    "on_missing_planner",
+    "planners",
+    "quick",
+}
+PLANNER_KEYS = {"name", "label", "params", "quick_params"}
+QUICK_KEYS = {"objects", "grasps", "seeds"}
+QUICK_MAX_OBJECTS = 6
+
+#: The embedded default (``handsim bench`` with no config): six shape families, the
+#: registry's planners (those importable), anneal on a short budget.
+DEFAULT: dict[str, Any] = {
+    "name": "default-quick",
+    "objects": [
+        "ycb:005_tomato_soup_can",
+        "ycb:004_sugar_box",
+        "ycb:055_baseball",
+        "ycb:011_banana",
+        "ycb:025_mug",
+        "ycb:006_mustard_bottle",
+    ],
+    "grasps": 3,
+    "seeds": [0],
+    "protocol": "disturb",
+    "demo": True,
+    "on_missing_planner": "skip",
+    "planners": [
+        {"name": "synergy"},
+        {"name": "energy"},
+        {"name": "anneal"},  # a short budget is set by default_config()
+    ],
+}
+
+#: Budget parameters of the anneal planner, most specific first, and their short values.
+SHORT_BUDGETS = {
+    "steps": 300,
+    "n_steps": 300,
+    "iterations": 300,
+    "n_iterations": 300,
+    "max_steps": 300,
+    "budget_s": 10.0,
+    "time_budget_s": 10.0,
+}
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """One planner of a sweep: the label in the tables, the target and its parameters."""
+
+    label: str
+    target: str  #: registry name or "module:Class"
+    params: dict[str, Any] = field(default_factory=dict)
+    quick_params: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "target": self.target,
+            "params": dict(self.params),
+            "quick_params": dict(self.quick_params),
+        }
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """A validated benchmark config (see the module docstring for the TOML schema)."""
+
+    name: str
+    objects: tuple[str, ...]  #: expanded object specs, in order
+    planners: tuple[PlannerSpec, ...]
+    grasps: int = 5
+    seeds: tuple[int, ...] = (0,)
+    protocol: str = "disturb"
+    demo: bool = False
+    scale: float = 1.0
+    timeout_s: float | None = None
+    patterns: tuple[str, ...] = ()  #: the object patterns as written
+    quick_objects: tuple[str, ...] = ()
+    quick_grasps: int = 2
+    quick_seeds: tuple[int, ...] = (0,)
+    skipped_planners: tuple[str, ...] = ()  #: left out because not installed
+    source: str = "<default>"
+    is_quick: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict; the manifest stores it and ``--resume`` compares it."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "quick": self.is_quick,
+            "patterns": list(self.patterns),
+            "objects": list(self.objects),
+            "planners": [p.to_dict() for p in self.planners],
+            "skipped_planners": list(self.skipped_planners),
+            "grasps": self.grasps,
+            "seeds": list(self.seeds),
+            "protocol": self.protocol,
+            "demo": self.demo,
+            "scale": self.scale,
+            "timeout_s": self.timeout_s,
+        }
+
+    def sweep_dict(self) -> dict[str, Any]:
+        """The part of :meth:`to_dict` that defines the rows (what resume must match)."""
+        d = self.to_dict()
+        for k in ("name", "source", "demo", "timeout_s", "skipped_planners", "patterns"):
+            d.pop(k)
+        for p in d["planners"]:
+            p.pop("quick_params")
+        return d
+
+
+# ---------------------------------------------------------------- planners
+def import_target(target: str):
+    """The planner class of a ``"module:Class"`` target."""
+    module, _, cls = target.partition(":")
+    if not module or not cls:
+        raise HandsimError(f"planner target must look like 'module:Class', got {target!r}")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise HandsimError(f"planner {target!r}: cannot import {module!r} ({exc})") from None
+    try:
+        return getattr(mod, cls)
+    except AttributeError:
+        raise HandsimError(f"planner {target!r}: module {module!r} has no {cls!r}") from None
+
+
+def make_planner(target: str, params: dict[str, Any]):
+    """A planner instance from a registry name or ``module:Class`` and its parameters."""
+    if ":" in target:
+        klass = import_target(target)
+        valid = set(inspect.signature(klass.__init__).parameters) - {"self"}
+        unknown = sorted(set(params) - valid)
+        if unknown and not any(
+            p.kind is inspect.Parameter.VAR_KEYWORD
+            for p in inspect.signature(klass.__init__).parameters.values()
+        ):
+            raise HandsimError(
+                f"planner {target!r} has no parameter(s) {unknown}; valid: {sorted(valid)}"
+            )
+        return klass(**params)
+    from planners import base
+
+    return base.get(target, **params)
+
+
+def _parse_planner(item: Any, index: int) -> PlannerSpec:
+    where = f"planners[{index}]"
+    if isinstance(item, str):
+        item = {"name": item}
+    if not isinstance(item, dict):
+        raise HandsimError(f"{where} must be a table with a name, got {item!r}")
+    unknown = sorted(set(item) - PLANNER_KEYS)
+    if unknown:
+        raise HandsimError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(PLANNER_KEYS)}")
+    name = item.get("name")
+    if not isinstance(name, str) or not name:
+        raise HandsimError(f"{where}.name must be a planner name or 'module:Class', got {name!r}")
+    params = item.get("params", {})
+    quick_params = item.get("quick_params", {})
+    for key, value in (("params", params), ("quick_params", quick_params)):
+        if not isinstance(value, dict):
+            raise HandsimError(f"{where}.{key} must be a table, got {value!r}")
+    default_label = name.rsplit(":", 1)[-1].lower() if ":" in name else name
+    label = item.get("label", default_label)
+    if not isinstance(label, str) or not label or "," in label:
+        raise HandsimError(
+            f"{where}.label must be a non-empty string without commas, got {label!r}"
+        )
+    return PlannerSpec(
+        label=label, target=name, params=dict(params), quick_params=dict(quick_params)
+    )
+
+
+def _check_planners(
+    specs: list[PlannerSpec], on_missing: str
+) -> tuple[list[PlannerSpec], list[str]]:
+    """Validate every planner (construct it: ``__init__`` does no work); drop missing ones
+    when ``on_missing == "skip"``."""
+    from planners import base
+
+    kept, skipped = [], []
+    for spec in specs:
+        if ":" not in spec.target:
+            if spec.target not in base.REGISTRY:
+                raise HandsimError(
+                    f"planner {spec.target!r} is unknown; registry planners: "
+                    f"{sorted(base.REGISTRY)} (available now: {base.available()}), "
+                    "or give an import path 'module:Class'"
+                )
+            if spec.target not in base.available():
+                if on_missing == "skip":
+                    skipped.append(spec.label)
+                    continue
+                raise HandsimError(
+                    f"planner {spec.target!r} is not available (module "
+                    f"{base.REGISTRY[spec.target].split(':')[0]!r} is not installed); "
+                    f'available: {base.available()}; set on_missing_planner = "skip" '
+                    "to run without it"
+                )
+        for params in (spec.params, {**spec.params, **spec.quick_params}):
+            try:
+                make_planner(spec.target, params)
+            except HandsimError:
+                raise
+            except Exception as exc:  # a broken planner module or constructor
+                raise HandsimError(
+                    f"planner {spec.label!r} ({spec.target}) cannot be built with params "
+                    f"{params}: {type(exc).__name__}: {exc}"
+                ) from None
+        kept.append(spec)
+    labels = [s.label for s in kept]
+    dupes = sorted({x for x in labels if labels.count(x) > 1})
+    if dupes:
+        raise HandsimError(f"planners: labels must be unique, got {dupes} twice; set label = ...")
+    if not kept:
+        raise HandsimError(
+            f"planners: none of {[s.target for s in specs]} is available; "
+            f"available: {base.available()}"
+        )
+    return kept, skipped
+
+
+# ---------------------------------------------------------------- scalars
+def _int(name: str, value: Any, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise HandsimError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _seeds(name: str, value: Any) -> tuple[int, ...]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return tuple(range(_int(name, value)))
+    if not isinstance(value, list) or not value:
+        raise HandsimError(f"{name} must be a non-empty list of integers or a count, got {value!r}")
+    seeds = tuple(_int(f"{name}[{i}]", v, low=0) for i, v in enumerate(value))
+    if len(set(seeds)) != len(seeds):
+        raise HandsimError(f"{name} must not repeat a seed, got {list(seeds)}")
+    return seeds
+
+
+def parse_config(
+    data: dict[str, Any], base_dir: Path | str = ".", source: str = "<dict>"
+) -> BenchConfig:
+    """Validate a config given as a dict (the parsed TOML)."""
+    if not isinstance(data, dict):
+        raise HandsimError(f"config must be a table, got {type(data).__name__}")
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise HandsimError(f"config: unknown key(s) {unknown}; allowed: {sorted(TOP_KEYS)}")
+    base_dir = Path(base_dir)
+    if "objects" not in data:
+        raise HandsimError("config: 'objects' is required (a list of object specs or globs)")
+    if "planners" not in data:
+        raise HandsimError("config: 'planners' is required (a list of [[planners]] tables)")
+    protocol = data.get("protocol", "disturb")
+    if protocol not in PROTOCOLS:
+        raise HandsimError(f"protocol must be one of {list(PROTOCOLS)}, got {protocol!r}")
+    on_missing = data.get("on_missing_planner", "error")
+    if on_missing not in ("error", "skip"):
+        raise HandsimError(f"on_missing_planner must be 'error' or 'skip', got {on_missing!r}")
+    scale = data.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, int | float) or not scale > 0:
+        raise HandsimError(f"scale must be a positive number, got {scale!r}")
+    timeout = data.get("timeout_s")
+    if timeout is not None and (
+        isinstance(timeout, bool) or not isinstance(timeout, int | float) or not timeout > 0
+    ):
+        raise HandsimError(f"timeout_s must be a positive number of seconds, got {timeout!r}")
+    demo = data.get("demo", False)
+    if not isinstance(demo, bool):
+        raise HandsimError(f"demo must be true or false, got {demo!r}")
+    name = data.get("name", Path(source).stem if source.endswith(".toml") else "bench")
+    if not isinstance(name, str):
+        raise HandsimError(f"name must be a string, got {name!r}")
+    planners_raw = data["planners"]
+    if not isinstance(planners_raw, list) or not planners_raw:
+        raise HandsimError(f"planners must be a non-empty list of tables, got {planners_raw!r}")
+    quick_raw = data.get("quick", {})
+    if not isinstance(quick_raw, dict):
+        raise HandsimError(f"quick must be a table, got {quick_raw!r}")
+    unknown = sorted(set(quick_raw) - QUICK_KEYS)
+    if unknown:
+        raise HandsimError(f"quick: unknown key(s) {unknown}; allowed: {sorted(QUICK_KEYS)}")
+
+    # cheap checks first, then the ones that import planners and read catalogues
+    grasps = _int("grasps", data.get("grasps", 5))
+    seeds = _seeds("seeds", data.get("seeds", [0]))
+    quick_grasps = _int("quick.grasps", quick_raw.get("grasps", min(2, grasps)))
+    quick_seeds = _seeds("quick.seeds", quick_raw.get("seeds", list(seeds[:1])))
+    specs = [_parse_planner(item, i) for i, item in enumerate(planners_raw)]
+    patterns = data["objects"]
+    objects = expand_objects(patterns, base_dir)
+    quick_objects = (
+        expand_objects(quick_raw["objects"], base_dir) if quick_raw.get("objects") else ()
+    )
+    planners, skipped = _check_planners(specs, on_missing)
+    if skipped:
+        log.warning("planners left out (not available): %s", ", ".join(skipped))
+    return BenchConfig(
+        name=name,
+        objects=objects,
+        planners=tuple(planners),
+        grasps=grasps,
+        seeds=seeds,
+        protocol=protocol,
+        demo=demo,
+        scale=float(scale),
+        timeout_s=None if timeout is None else float(timeout),
+        patterns=tuple(patterns),
+        quick_objects=tuple(quick_objects),
+        quick_grasps=quick_grasps,
+        quick_seeds=quick_seeds,
+        skipped_planners=tuple(skipped),
+        source=source,
+    )
+
+
+def load_config(path: str | Path) -> BenchConfig:
+    """Read and validate a TOML config file."""
+    path = Path(path)
+    if not path.is_file():
+        raise HandsimError(f"config file {str(path)!r} not found")
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise HandsimError(f"config {str(path)!r} is not valid TOML: {exc}") from None
+    return parse_config(data, base_dir=path.resolve().parent, source=str(path))
+
+
+def default_config() -> BenchConfig:
+    """The embedded quick comparison (planners that are not importable are left out).
+
+    The anneal planner gets a short budget: the first of :data:`SHORT_BUDGETS` that
+    its constructor takes.
+    """
+    data = copy.deepcopy(DEFAULT)
+    from planners import base
+
+    for item in data["planners"]:
+        if item["name"] == "anneal" and "anneal" in base.available():
+            module, cls = base.REGISTRY["anneal"].split(":")
+            klass = getattr(importlib.import_module(module), cls)
+            names = inspect.signature(klass.__init__).parameters
+            budget = next((k for k in SHORT_BUDGETS if k in names), None)
+            if budget is None:
+                log.warning(
+                    "anneal planner has none of %s: running its default budget",
+                    sorted(SHORT_BUDGETS),
+                )
+            else:
+                item["params"] = {budget: SHORT_BUDGETS[budget]}
+    return parse_config(data, source="<default>")
+
+
+def _family(spec: str) -> str:
+    if spec.startswith("ycb:"):
+        from handsim.objects import catalogue
+
+        return catalogue.find(spec.split(":", 1)[1]).recipe
+    if spec.startswith("pybullet:random/"):
+        return "pybullet:random"
+    return spec
+
+
+def quick(config: BenchConfig) -> BenchConfig:
+    """The ``--quick`` version: fewer objects, grasps and seeds, planners' quick_params."""
+    if config.is_quick:
+        return config
+    if config.quick_objects:
+        objects = config.quick_objects
+    else:
+        seen: dict[str, str] = {}
+        for spec in config.objects:
+            seen.setdefault(_family(spec), spec)
+        objects = tuple(seen.values())[:QUICK_MAX_OBJECTS]
+    planners = tuple(
+        replace(p, params={**p.params, **p.quick_params}, quick_params={}) for p in config.planners
+    )
+    return replace(
+        config,
+        objects=objects,
+        planners=planners,
+        grasps=config.quick_grasps,
+        seeds=config.quick_seeds,
+        is_quick=True,
+    )

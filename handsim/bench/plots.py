@@ -1,0 +1,129 @@
+"""PNG plots of a benchmark (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+PLOTS = ("success_by_object.png", "epsilon_by_planner.png", "plan_time_vs_epsilon.png")
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _float(v: Any) -> float | None:
+    if v is None or v == "":
+        return None
+    x = float(v)
+    return x if math.isfinite(x) else None
+
+
+def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: bool) -> None:
+    """Grouped bars per object and planner: top-1 physics success (solid) and success of
+    any of the top-k (pale, behind); force-closure rates without physics."""
+    plt = _pyplot()
+    rows = [r for r in summary if r["object"] != "ALL"]
+    planners = list(dict.fromkeys(r["planner"] for r in rows))
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    top1, anyk = (
+        ("top1_sim_success", "topk_sim_success")
+        if sim_on
+        else ("top1_force_closure_rate", "force_closure_rate")
+    )
+    by = {(r["planner"], r["object"]): r for r in rows}
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(objects) * max(1, len(planners))), 4.0))
+    width = 0.8 / max(1, len(planners))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, planner in enumerate(planners):
+        xs = [j + (i - (len(planners) - 1) / 2) * width for j in range(len(objects))]
+        color = colors[i % len(colors)]
+        v1 = [(by.get((planner, o)) or {}).get(top1) or 0.0 for o in objects]
+        vk = [(by.get((planner, o)) or {}).get(anyk) or 0.0 for o in objects]
+        ax.bar(xs, vk, width, color=color, alpha=0.3)
+        ax.bar(xs, v1, width, color=color, label=planner)
+        for x, a, b in zip(xs, v1, vk, strict=True):
+            ax.text(x, max(a, b) + 0.02, f"{a:.2g}", ha="center", fontsize=6)
+    ax.set_xticks(range(len(objects)))
+    labels = [o.split(":", 1)[-1].rsplit("/", 1)[-1] for o in objects]
+    ax.set_xticklabels(labels, rotation=60, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.1)
+    what = "physics success" if sim_on else "force closure"
+    ax.set_ylabel(f"{what} rate")
+    ax.set_title(f"{what.capitalize()} per object and planner (solid: top-1, pale: any grasp)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def epsilon_by_planner(path: Path, rows: Sequence[dict[str, Any]], planners: Sequence[str]) -> None:
+    """Box plots of the L1 epsilon of every returned grasp, per planner."""
+    plt = _pyplot()
+    data = []
+    for planner in planners:
+        eps = [
+            _float(r["epsilon_l1"]) for r in rows if r["planner"] == planner and int(r["rank"]) >= 0
+        ]
+        data.append([e for e in eps if e is not None])
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.5 * len(planners)), 4.0))
+    ax.boxplot([d if d else [math.nan] for d in data], showmeans=True)
+    ax.set_xticks(range(1, len(planners) + 1))
+    ax.set_xticklabels([f"{p}\n(n={len(d)})" for p, d in zip(planners, data, strict=True)])
+    ax.set_ylabel("epsilon L1 (Ferrari-Canny, torques / L)")
+    ax.set_title("Grasp quality per planner")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plan_time_vs_epsilon(
+    path: Path, rows: Sequence[dict[str, Any]], planners: Sequence[str]
+) -> None:
+    """Scatter: plan time of the trial against the epsilon of its best grasp."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    for planner in planners:
+        pts = [
+            (_float(r["plan_time_s"]), _float(r["epsilon_l1"]))
+            for r in rows
+            if r["planner"] == planner and str(r["rank"]) == "0"
+        ]
+        pts = [(t, e) for t, e in pts if t is not None and e is not None]
+        ax.scatter(
+            [t for t, _ in pts], [e for _, e in pts], label=f"{planner} (n={len(pts)})", s=18
+        )
+    ax.set_xlabel("plan time per trial (s)")
+    ax.set_ylabel("epsilon L1 of the best grasp")
+    ax.set_title("Plan time vs quality")
+    if any(len(c.get_offsets()) for c in ax.collections):
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_plots(
+    out_dir: Path,
+    rows: Sequence[dict[str, Any]],
+    summary: Sequence[dict[str, Any]],
+    planners: Sequence[str],
+    sim_on: bool,
+) -> list[Path]:
+    """Write :data:`PLOTS` into ``out_dir``; returns their paths."""
+    planners = list(planners) + sorted({r["planner"] for r in rows} - set(planners))
+    paths = [out_dir / name for name in PLOTS]
+    success_by_object(paths[0], summary, sim_on)
+    epsilon_by_planner(paths[1], rows, planners)
+    plan_time_vs_epsilon(paths[2], rows, planners)
+    return paths

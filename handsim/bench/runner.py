@@ -1,0 +1,217 @@
+"""The sweep: jobs → executor → trials.csv (appended, crash-safe) → tables, plots, manifest."""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from handsim.bench import manifest, plots, summary, tables
+from handsim.bench.config import BenchConfig
+from handsim.bench.executor import DaskExecutor, LocalPool
+from handsim.bench.jobs import Job, make_jobs
+from handsim.errors import HandsimError
+
+log = logging.getLogger(__name__)
+
+GRASPS_DIR = "grasps"
+Progress = Callable[[int, int, Job | None, list[dict[str, Any]] | None], None]
+
+
+@dataclass
+class BenchResult:
+    """Where the outputs went and what happened."""
+
+    out_dir: Path
+    n_jobs: int
+    n_run: int  #: trials run now (the rest were finished by an earlier run)
+    n_rows: int
+    status: dict[str, int]  #: rows per status
+    duration_s: float
+    files: dict[str, Path] = field(default_factory=dict)
+    summary: list[dict[str, Any]] = field(default_factory=list)
+
+
+def trial_slug(key: tuple[str, str, int]) -> str:
+    obj, planner, seed = key
+    text = f"{obj}__{planner}__seed{seed}"
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_")[-150:]
+
+
+def grasps_path(out_dir: Path, key: tuple[str, str, int]) -> Path:
+    return out_dir / GRASPS_DIR / f"{trial_slug(key)}.json"
+
+
+def save_grasps(out_dir: Path, key: tuple[str, str, int], grasps: list[dict]) -> None:
+    """The trial's grasps as ``grasps/<key>.json`` (the grasps.json schema of
+    handsim.sim.grasp_io, each entry with its ``rank``): ``handsim simulate`` reads it."""
+    if not grasps:
+        return
+    path = grasps_path(out_dir, key)
+    path.parent.mkdir(exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(grasps, indent=1), encoding="utf-8")
+    tmp.replace(path)
+
+
+def load_grasp(out_dir: Path, key: tuple[str, str, int], rank: int):
+    """The saved :class:`planners.grasp.Grasp` of ``key`` at ``rank``."""
+    from handsim.sim.grasp_io import grasp_from_dict
+
+    path = grasps_path(out_dir, key)
+    for entry in json.loads(path.read_text(encoding="utf-8")):
+        if entry.get("rank") == rank:
+            return grasp_from_dict(entry, f"{path.name}[rank {rank}]")
+    raise HandsimError(f"{path} has no grasp of rank {rank}")
+
+
+def _executor(workers: int | None, scheduler: str | None):
+    if scheduler:
+        if workers is not None:
+            log.info("--workers is ignored with --scheduler (the cluster decides)")
+        ex = DaskExecutor(scheduler)
+        ex.check()
+        return ex
+    return LocalPool(workers)
+
+
+def run_bench(
+    config: BenchConfig,
+    out_dir: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Progress | None = None,
+) -> BenchResult:
+    """Run ``config``'s sweep into ``out_dir`` (see docs/bench.md for the outputs).
+
+    ``resume`` continues a run in ``out_dir``: finished (object, planner, seed) trials
+    are kept and skipped; the config must define the same sweep. Without it an
+    existing trials.csv is an error (nothing is overwritten).
+    """
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    trials_path = out / tables.TRIALS
+    manifest_path = out / manifest.MANIFEST
+    if out.exists() and not out.is_dir():
+        raise HandsimError(f"--out must be a folder, got the file {str(out)!r}")
+    jobs = make_jobs(config)
+    order = {j.key: j.index for j in jobs}
+    previous = manifest.read(manifest_path) if resume else None
+    has_rows = trials_path.is_file() and trials_path.stat().st_size > 0
+    if has_rows and not resume:
+        raise HandsimError(
+            f"{str(trials_path)!r} already exists: pass --resume to continue that run, "
+            "or choose another --out"
+        )
+    if has_rows and previous and previous.get("sweep") not in (None, config.sweep_dict()):
+        raise HandsimError(
+            f"--resume: {str(out)!r} was started with a different sweep (objects, planners, "
+            "parameters, grasps, seeds or protocol differ); use another --out"
+        )
+    executor = _executor(workers, scheduler)
+    out.mkdir(parents=True, exist_ok=True)
+    done = tables.repair(trials_path) if has_rows else set()
+    todo = [j for j in jobs if j.key not in done]
+    n_done = len(jobs) - len(todo)
+    if n_done:
+        log.info("resume: %d of %d trials already finished", n_done, len(jobs))
+
+    meta: dict[str, Any] = {
+        "handsim_bench": 1,
+        "status": "running",
+        "config": config.to_dict(),
+        "sweep": config.sweep_dict(),
+        "seeds": list(config.seeds),
+        "n_jobs": len(jobs),
+        "executor": executor.describe(),
+        "versions": manifest.versions(),
+        "git": manifest.git_commit(),
+        "machine": manifest.machine(),
+        "started": (previous or {}).get("started", manifest.now()) if has_rows else manifest.now(),
+        "runs": [
+            *((previous or {}).get("runs", []) if has_rows else []),
+            {"started": manifest.now()},
+        ],
+        "ended": None,
+    }
+    manifest.write(manifest_path, meta)
+    if progress:
+        progress(n_done, len(jobs), None, None)
+    counter = [n_done]
+
+    with tables.TrialsWriter(trials_path) as writer:
+
+        def on_result(job: Job, result: dict[str, Any]) -> None:
+            try:
+                save_grasps(out, job.key, result.get("grasps") or [])
+            except OSError as exc:
+                log.warning("%s: cannot save grasps: %s", job.describe(), exc)
+            writer.write_trial(result["rows"])
+            counter[0] += 1
+            if progress:
+                progress(counter[0], len(jobs), job, result["rows"])
+
+        try:
+            executor.run(todo, on_result)
+        except BaseException:
+            meta["status"] = "interrupted"
+            meta["runs"][-1]["ended"] = manifest.now()
+            manifest.write(manifest_path, meta)
+            raise
+
+    rows = tables.sort_rows(tables.read_trials(trials_path), order)
+    tables.write_sorted(trials_path, rows, order)
+    planners = [p.label for p in config.planners]
+    sim_on = config.protocol != "none"
+    table = summary.summarise(rows, planners, config.objects, sim_on)
+    files = {
+        "trials": trials_path,
+        "summary_csv": out / "summary.csv",
+        "summary_md": out / "summary.md",
+        "manifest": manifest_path,
+    }
+    summary.write_csv(files["summary_csv"], table)
+    notes = [
+        f"config: {config.source} ({len(config.objects)} objects × {len(planners)} planners × "
+        f"{len(config.seeds)} seeds, {config.grasps} grasps each, protocol {config.protocol})",
+        f"trials.csv: {len(rows)} rows; medians over grasps, success rates over trials",
+    ]
+    if config.skipped_planners:
+        notes.append(f"left out (not installed): {', '.join(config.skipped_planners)}")
+    summary.write_markdown(files["summary_md"], table, f"handsim bench: {config.name}", notes)
+    try:
+        for path in plots.write_plots(out, rows, table, planners, sim_on):
+            files[path.stem] = path
+    except Exception as exc:  # plots are a view; the tables are the result
+        log.warning("plots failed: %s", exc)
+    if config.demo:
+        from handsim.bench.demos import write_demos
+
+        n_workers = workers or (1 if scheduler else LocalPool().workers)
+        for path in write_demos(out, rows, config, workers=n_workers):
+            files[f"demo {path.parent.name}"] = path
+    status = Counter(r["status"] for r in rows)
+    duration = time.perf_counter() - t_start
+    meta.update(
+        status="complete", ended=manifest.now(), n_rows=len(rows), rows_by_status=dict(status)
+    )
+    meta["runs"][-1].update(ended=meta["ended"], trials_run=len(todo), duration_s=duration)
+    meta["files"] = sorted(str(p.relative_to(out)) for p in files.values())
+    manifest.write(manifest_path, meta)
+    return BenchResult(
+        out_dir=out,
+        n_jobs=len(jobs),
+        n_run=len(todo),
+        n_rows=len(rows),
+        status=dict(status),
+        duration_s=duration,
+        files=files,
+        summary=table,
+    )

@@ -1,0 +1,264 @@
+"""One benchmark trial: load → plan → evaluate each grasp → validate it in physics.
+
+:func:`run_trial` runs in a worker process and never raises: a failing stage becomes
+``status = "error"`` with the stage and the exception in ``error``. A trial that
+fails before it has grasps (object, planner) writes one row with rank -1; a grasp
+whose evaluation or simulation fails gets its own error row and the others go on.
+The hand and the last few objects are cached per worker process.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import os
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+
+from handsim.bench.jobs import Job
+
+log = logging.getLogger(__name__)
+
+HAND = "hand15"
+ERROR_CHARS = 400
+
+
+@functools.cache
+def get_hand():
+    from handsim.hand import load_hand
+
+    return load_hand(HAND)
+
+
+@functools.lru_cache(maxsize=4)
+def get_object(spec: str, scale: float):
+    from handsim.objects import load
+
+    return load(spec, scale=scale, seed=0)
+
+
+def fresh_solver_state() -> None:
+    """Drop handsim.quality's compiled cvxpy problems before a trial.
+
+    Re-solving a cached problem warm-starts from the previous solution, so ε_SOC and
+    the grip force of a grasp changed in the 12th digit with the trials a worker had
+    run before: trials.csv then depended on the scheduling. Recompiling costs about
+    0.1 s per trial and makes every trial a function of its job alone.
+    """
+    import sys
+
+    quality = sys.modules.get("handsim.quality")
+    cache = getattr(quality, "_CACHE", None)
+    if isinstance(cache, dict):
+        cache.clear()
+
+
+def object_family(spec: str) -> str:
+    """Shape family of a spec: the catalogue tag, ``pybullet`` or ``mesh``."""
+    if spec.startswith("ycb:"):
+        try:
+            from handsim.objects import catalogue
+
+            return catalogue.find(spec.split(":", 1)[1]).tag
+        except Exception:  # the catalogue is read at config time; be lenient here
+            return "ycb"
+    return "pybullet" if spec.startswith("pybullet:") else "mesh"
+
+
+def get_validate():
+    """``handsim.sim.validate`` (the function, whatever the package re-exports)."""
+    import handsim.sim as sim
+
+    fn = getattr(sim, "validate", None)
+    if fn is None or not callable(fn):
+        from handsim.sim.validate import validate as fn
+    return fn
+
+
+def error_text(stage: str, exc: BaseException) -> str:
+    text = f"{stage}: {type(exc).__name__}: {exc}"
+    text = " ".join(text.split())
+    return text if len(text) <= ERROR_CHARS else text[: ERROR_CHARS - 3] + "..."
+
+
+def _num(x: Any) -> float | None:
+    if x is None:
+        return None
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def base_row(job: Job, family: str) -> dict[str, Any]:
+    return {
+        "object": job.object,
+        "planner": job.planner,
+        "seed": job.seed,
+        "object_family": family,
+        "sim_status": "off" if job.protocol == "none" else "",
+    }
+
+
+def error_row(job: Job, family: str, message: str, status: str = "error") -> dict[str, Any]:
+    """The single row of a trial that has no grasp (rank -1)."""
+    return {**base_row(job, family), "rank": -1, "status": status, "error": message, "n_grasps": 0}
+
+
+def quality_columns(report) -> dict[str, Any]:
+    d = report.to_dict()
+    return {
+        "force_closure": bool(d.get("force_closure")),
+        "epsilon_l1": _num(d.get("epsilon_l1")),
+        "epsilon_soc": _num(d.get("epsilon_soc")),
+        "gws_volume": _num(d.get("gws_volume")),
+        "closure_margin": _num(d.get("closure_margin")),
+        "n_contacts": int(d.get("n_contacts") or 0),
+        "min_grip_force_n": _num(d.get("min_grip_force_n")),
+        "synergy_feasible": d.get("synergy_feasible"),
+        "synergy_margin_n": _num(d.get("synergy_margin_n")),
+    }
+
+
+def sim_columns(result) -> dict[str, Any]:
+    disp = list((result.displacement_mm or {}).values())
+    rot = list((result.rotation_deg or {}).values())
+    return {
+        "sim_status": result.status,
+        "sim_success": bool(result.success),
+        "sim_reason": result.reason,
+        "sim_max_disp_mm": _num(max(disp)) if disp else None,
+        "sim_max_rot_deg": _num(max(rot)) if rot else None,
+        "sim_max_penetration_mm": _num(result.max_penetration_mm),
+        "sim_n_contacts": int(result.n_contacts),
+        "sim_time_s": float(result.wall_time_s),
+    }
+
+
+def planned_penetration_mm(hand, obj, grasp) -> float:
+    """Deepest penetration (mm) of the planned pose: hand sphere sets vs the object SDF."""
+    from handsim.collision import clearance
+
+    poses = hand.link_poses(np.asarray(grasp.q, dtype=float), np.asarray(grasp.world_from_palm))
+    return 1000.0 * clearance(hand, obj, poses).penetration
+
+
+def grasp_record(grasp, spec: str, rank: int) -> dict[str, Any]:
+    """The grasp as a grasps.json entry (handsim.sim.grasp_io schema) plus its rank."""
+    try:
+        from handsim.sim.grasp_io import grasp_to_dict
+
+        entry = grasp_to_dict(grasp, spec)
+    except ImportError:  # the simulation package is optional here
+        entry = {
+            "world_from_palm": np.asarray(grasp.world_from_palm, float).tolist(),
+            "q": np.asarray(grasp.q, float).tolist(),
+            "z": np.asarray(grasp.z if grasp.z is not None else [], float).tolist(),
+            "object": spec,
+        }
+    entry["rank"] = rank
+    return entry
+
+
+def grasp_row(job: Job, family: str, hand, obj, grasp, rank: int, n: int, plan_time: float):
+    row = {
+        **base_row(job, family),
+        "rank": rank,
+        "status": "ok",
+        "error": "",
+        "n_grasps": n,
+        "plan_time_s": plan_time,
+        "eval_time_s": 0.0,
+        "sim_time_s": 0.0,
+    }
+    errors = []
+    try:
+        report = grasp.metrics
+        if report is None:
+            from handsim.quality import evaluate
+
+            t0 = time.perf_counter()
+            report = evaluate(hand, obj, grasp)
+            row["eval_time_s"] = time.perf_counter() - t0
+        row.update(quality_columns(report))
+    except Exception as exc:
+        log.debug("evaluate failed: %s", traceback.format_exc())
+        errors.append(error_text("evaluate", exc))
+    try:
+        row["max_penetration_mm"] = planned_penetration_mm(hand, obj, grasp)
+    except Exception as exc:
+        log.debug("penetration failed: %s", traceback.format_exc())
+        errors.append(error_text("penetration", exc))
+    if job.protocol != "none":
+        try:
+            result = get_validate()(hand, obj, grasp, protocol=job.protocol, seed=job.seed)
+            row.update(sim_columns(result))
+        except Exception as exc:
+            log.debug("validate failed: %s", traceback.format_exc())
+            errors.append(error_text("validate", exc))
+            row["sim_status"] = "error"
+    if errors:
+        row["status"] = "error"
+        row["error"] = "; ".join(errors)
+    return row
+
+
+def run_trial(job: Job) -> dict[str, Any]:
+    """Rows (and the grasps' arrays) of one trial; never raises."""
+    t_start = time.perf_counter()
+    family = object_family(job.object)
+    out: dict[str, Any] = {"index": job.index, "key": job.key, "grasps": [], "pid": os.getpid()}
+    fresh_solver_state()
+    try:
+        hand = get_hand()
+    except Exception as exc:
+        out["rows"] = [error_row(job, family, error_text("load hand", exc))]
+        return out
+    try:
+        obj = get_object(job.object, job.scale)
+    except Exception as exc:
+        out["rows"] = [error_row(job, family, error_text("load object", exc))]
+        return out
+    try:
+        from handsim.bench.config import make_planner
+
+        planner = make_planner(job.target, job.params)
+        t0 = time.perf_counter()
+        grasps = list(planner.plan(hand, obj, job.n_grasps, job.seed))
+        plan_time = time.perf_counter() - t0
+    except Exception as exc:
+        log.debug("plan failed: %s", traceback.format_exc())
+        out["rows"] = [error_row(job, family, error_text("plan", exc))]
+        return out
+    if not grasps:
+        reason = getattr(planner, "reason_", "") or getattr(planner, "last_reason", "")
+        row = error_row(job, family, " ".join(str(reason or "no reason given").split()), "no_grasp")
+        row["plan_time_s"] = plan_time
+        out["rows"] = [row]
+        return out
+    rows = []
+    for rank, grasp in enumerate(grasps):
+        rows.append(grasp_row(job, family, hand, obj, grasp, rank, len(grasps), plan_time))
+        try:
+            out["grasps"].append(grasp_record(grasp, job.object, rank))
+        except Exception as exc:  # a malformed grasp still gets its row
+            rows[-1]["status"] = "error"
+            rows[-1]["error"] = error_text("grasp", exc)
+    out["rows"] = rows
+    out["wall_time_s"] = time.perf_counter() - t_start
+    return out
+
+
+def crash_result(job: Job, message: str) -> dict[str, Any]:
+    """The result recorded for a trial whose worker died or timed out."""
+    return {
+        "index": job.index,
+        "key": job.key,
+        "grasps": [],
+        "rows": [error_row(job, object_family(job.object), message)],
+    }
