@@ -87,6 +87,16 @@ UNGRASPABLE = {
 FAST = {
     "anneal": {"steps": 2000, "n_close": 6},
     "synergy": {"n_candidates": 24, "n_optimise": 4, "refine_iters": 1, "optimise_evals": 60},
+    "energy": {
+        "n_samples": 200,
+        "n_prior_samples": 1500,
+        "n_rotations": 8,
+        "n_anchors": 16,
+        "n_poses_per_anchor": 300,
+        "n_refine": 8,
+        "solve_iters": 20,
+        "n_reassign": 1,
+    },
 }
 
 
