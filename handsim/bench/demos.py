@@ -80,7 +80,7 @@ def render_one(out_dir: str, row: dict[str, Any], scale: float, protocol: str) -
 
 def write_demos(out_dir: Path, rows: list[dict[str, Any]], config, workers: int = 1) -> list[Path]:
     """Render the best grasp of every object that has one; returns the GIF paths."""
-    from handsim.bench.executor import mp_context
+    from handsim.bench.executor import _quiet_pybullet, mp_context
 
     best = best_rows(rows, config.objects)
     if not best:
@@ -89,7 +89,9 @@ def write_demos(out_dir: Path, rows: list[dict[str, Any]], config, workers: int 
     protocol = "disturb" if config.protocol == "none" else config.protocol
     out = []
     ctx = mp_context()
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with concurrent.futures.ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_quiet_pybullet
+    ) as pool:
         futures = {
             pool.submit(render_one, str(out_dir), row, config.scale, protocol): spec
             for spec, row in best.items()
