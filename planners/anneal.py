@@ -74,14 +74,13 @@ from handsim.synergy import load_basis
 from planners.base import PlannerBase, check_n_grasps
 from planners.closing import (
     CloseSettings,
-    approach,
-    close_hand,
-    extract_contacts,
+    execute_pregrasp,
     finger_model,
-    opposition,
+    ranking_key,
+    score,
+    size_reason,
 )
 from planners.grasp import Grasp, StageRecord
-from planners.synergy import MAX_GRASP_WIDTH, MIN_OBJECT_EXTENT, object_frame
 
 log = logging.getLogger(__name__)
 
@@ -637,39 +636,15 @@ class AnnealPlanner(PlannerBase):
 
     # ------------------------------------------------------------------ stage 2
     def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
-        basis = self._basis
-        settings = self._settings
-        q_pre, _ = basis.to_joints(z_pre)
-        t_contact, why = approach(hand, obj, q_pre, t_pre, settings)
-        if t_contact is None:
-            return None, why
-        direction = np.zeros(basis.k)
-        direction[0] = -1.0
-        result = close_hand(hand, obj, basis, z_pre, t_contact, direction, settings)
-        contacts = extract_contacts(hand, obj, result, t_contact, settings, self.mu, self.model)
-        if contacts.n < 3:
-            return None, f"closing made {contacts.n} contact(s), need >= 3"
-        if not opposition(contacts):
-            return None, "no thumb opposition among the contacts"
-        if result.penetration > settings.max_penetration + 1e-6:
-            return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
-        return (t_contact, result, contacts), ""
+        """Approach + adaptive closing from a pre-grasp (planners.closing)."""
+        return execute_pregrasp(
+            hand, obj, self._basis, t_pre, z_pre, self._settings, self.mu, self.model
+        )
 
     def _score(self, hand, obj, t, result, contacts):
-        from handsim.quality import evaluate
+        return score(hand, obj, self._basis, t, result, contacts)
 
-        stub = Grasp(
-            world_from_palm=t, q=result.q, z=self._basis.to_synergy(result.q), contacts=contacts
-        )
-        return evaluate(hand, obj, stub, basis=self._basis)
-
-    @staticmethod
-    def _key(report) -> tuple[float, float]:
-        eps = report.epsilon_l1 if report.epsilon_l1 is not None else 0.0
-        vol = report.gws_volume if report.gws_volume is not None else 0.0
-        eps = 0.0 if not np.isfinite(eps) else eps
-        vol = 0.0 if not np.isfinite(vol) else vol
-        return (float(eps), float(vol))
+    _key = staticmethod(ranking_key)
 
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
@@ -681,18 +656,8 @@ class AnnealPlanner(PlannerBase):
         t_start = time.perf_counter()
         rng = np.random.default_rng(seed)
 
-        _, extents = object_frame(obj)
-        if extents[0] < MIN_OBJECT_EXTENT:
-            self.reason_ = (
-                f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
-                f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
-            )
-            return []
-        if extents[2] > MAX_GRASP_WIDTH:
-            self.reason_ = (
-                f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
-                f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
-            )
+        self.reason_ = size_reason(obj)
+        if self.reason_:
             return []
 
         basis = self._basis = load_basis(self.basis, self.k)

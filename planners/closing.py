@@ -339,3 +339,91 @@ def opposition(contacts: Contacts) -> bool:
     """True when the thumb touches together with at least one other finger."""
     fingers = {link.split("_")[0] for link in contacts.links if link}
     return "thumb" in fingers and bool(fingers & {"index", "middle", "ring", "little"})
+
+
+# ---------------------------------------------------------------------- shared by planners
+#: Objects outside this size range are rejected before planning (m): the hand cannot
+#: span more than its open aperture, nor hold a bead smaller than a few millimetres.
+MIN_OBJECT_EXTENT = 0.008
+MAX_GRASP_WIDTH = 0.16
+
+
+def object_frame(obj) -> tuple[np.ndarray, np.ndarray]:
+    """Principal axes (3, 3) (columns, largest extent first) and extents (3,) (m)."""
+    vertices = np.asarray(obj.mesh.vertices, dtype=float)
+    centred = vertices - vertices.mean(axis=0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    axes = vt.T
+    proj = centred @ axes
+    extents = proj.max(axis=0) - proj.min(axis=0)
+    order = np.argsort(-extents)
+    axes = axes[:, order]
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    return axes, extents[order]
+
+
+def size_reason(obj) -> str:
+    """Why the hand cannot grasp ``obj`` at all (too small / too large), or ""."""
+    _, extents = object_frame(obj)
+    if extents[0] < MIN_OBJECT_EXTENT:
+        return (
+            f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
+            f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
+        )
+    if extents[2] > MAX_GRASP_WIDTH:
+        return (
+            f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
+            f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
+        )
+    return ""
+
+
+def execute_pregrasp(
+    hand: Hand,
+    obj,
+    basis: SynergyBasis,
+    t_pre: np.ndarray,
+    z_pre: np.ndarray,
+    settings: CloseSettings,
+    mu: float,
+    model: str,
+):
+    """Stage 2 from a pre-grasp: approach, close along −z1, check the contacts.
+
+    Returns ``((t_contact, CloseResult, Contacts), "")``, or ``(None, reason)`` when
+    the grasp has fewer than 3 contacts, no thumb opposition or too much penetration.
+    """
+    q_pre, _ = basis.to_joints(z_pre)
+    t_contact, why = approach(hand, obj, q_pre, t_pre, settings)
+    if t_contact is None:
+        return None, why
+    direction = np.zeros(basis.k)
+    direction[0] = -1.0
+    result = close_hand(hand, obj, basis, z_pre, t_contact, direction, settings)
+    contacts = extract_contacts(hand, obj, result, t_contact, settings, mu, model)
+    if contacts.n < 3:
+        return None, f"closing made {contacts.n} contact(s), need >= 3"
+    if not opposition(contacts):
+        return None, "no thumb opposition among the contacts"
+    if result.penetration > settings.max_penetration + 1e-6:
+        return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
+    return (t_contact, result, contacts), ""
+
+
+def score(hand: Hand, obj, basis: SynergyBasis, t: np.ndarray, result: CloseResult, contacts):
+    """The QualityReport of an executed grasp."""
+    from handsim.quality import evaluate
+    from planners.grasp import Grasp
+
+    stub = Grasp(world_from_palm=t, q=result.q, z=result.z_end, contacts=contacts)
+    return evaluate(hand, obj, stub, basis=basis)
+
+
+def ranking_key(report) -> tuple[float, float]:
+    """(epsilon_l1, gws_volume), with missing or non-finite values as 0."""
+    out = []
+    for value in (report.epsilon_l1, report.gws_volume):
+        v = 0.0 if value is None else float(value)
+        out.append(v if np.isfinite(v) else 0.0)
+    return out[0], out[1]

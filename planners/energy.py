@@ -950,24 +950,14 @@ class EnergyPlanner(PlannerBase):
         """Grasps ranked by energy (lowest first); [] with ``self.reason_`` when none."""
         from handsim.quality import evaluate
         from handsim.synergy import load_basis
-        from planners.synergy import MAX_GRASP_WIDTH, MIN_OBJECT_EXTENT, object_frame
+        from planners.closing import size_reason
 
         n_grasps = check_n_grasps(n_grasps)
         self._validate()
         self.reason_ = ""
         t_start = time.perf_counter()
-        _, extents = object_frame(obj)
-        if extents[0] < MIN_OBJECT_EXTENT:
-            self.reason_ = (
-                f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
-                f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
-            )
-            return []
-        if extents[2] > MAX_GRASP_WIDTH:
-            self.reason_ = (
-                f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
-                f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
-            )
+        self.reason_ = size_reason(obj)
+        if self.reason_:
             return []
         model = resolve_model(self.model)
         prior = model.prior

@@ -43,11 +43,12 @@ from handsim.synergy import load_basis
 from planners.base import PlannerBase, check_n_grasps
 from planners.closing import (
     CloseSettings,
-    approach,
-    close_hand,
-    extract_contacts,
+    execute_pregrasp,
     min_clearance,
-    opposition,
+    object_frame,
+    ranking_key,
+    score,
+    size_reason,
 )
 from planners.grasp import Grasp, StageRecord
 
@@ -55,26 +56,6 @@ log = logging.getLogger(__name__)
 
 #: Distance scale of the Q0 distance term (m).
 Q0_DISTANCE_SCALE = 0.01
-
-#: Objects outside this size range are rejected before planning (m): the hand cannot
-#: span more than its open aperture, nor hold a bead smaller than a few millimetres.
-MIN_OBJECT_EXTENT = 0.008
-MAX_GRASP_WIDTH = 0.16
-
-
-def object_frame(obj) -> tuple[np.ndarray, np.ndarray]:
-    """Principal axes (3, 3) (columns, largest extent first) and extents (3,) (m)."""
-    vertices = np.asarray(obj.mesh.vertices, dtype=float)
-    centred = vertices - vertices.mean(axis=0)
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    axes = vt.T
-    proj = centred @ axes
-    extents = proj.max(axis=0) - proj.min(axis=0)
-    order = np.argsort(-extents)
-    axes = axes[:, order]
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] *= -1
-    return axes, extents[order]
 
 
 def shape_class(extents: np.ndarray) -> str:
@@ -259,40 +240,15 @@ class SynergyPlanner(PlannerBase):
 
     # ------------------------------------------------------------------ stages 2+3
     def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
-        """Approach + adaptive closing from a pre-grasp; returns (grasp pieces) or reason."""
-        basis = self._basis
-        q_pre, _ = basis.to_joints(z_pre)
-        settings = self._settings
-        t_contact, why = approach(hand, obj, q_pre, t_pre, settings)
-        if t_contact is None:
-            return None, why
-        direction = np.zeros(basis.k)
-        direction[0] = -1.0
-        result = close_hand(hand, obj, basis, z_pre, t_contact, direction, settings)
-        contacts = extract_contacts(hand, obj, result, t_contact, settings, self.mu, self.model)
-        if contacts.n < 3:
-            return None, f"closing made {contacts.n} contact(s), need >= 3"
-        if not opposition(contacts):
-            return None, "no thumb opposition among the contacts"
-        if result.penetration > settings.max_penetration + 1e-6:
-            return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
-        return (t_contact, result, contacts), ""
+        """Approach + adaptive closing from a pre-grasp (planners.closing)."""
+        return execute_pregrasp(
+            hand, obj, self._basis, t_pre, z_pre, self._settings, self.mu, self.model
+        )
 
     def _score(self, hand, obj, t, result, contacts):
-        from handsim.quality import evaluate
+        return score(hand, obj, self._basis, t, result, contacts)
 
-        stub = Grasp(
-            world_from_palm=t, q=result.q, z=self._basis.to_synergy(result.q), contacts=contacts
-        )
-        report = evaluate(hand, obj, stub, basis=self._basis)
-        return report
-
-    @staticmethod
-    def _key(report) -> tuple[float, float]:
-        eps = report.epsilon_l1 if report.epsilon_l1 is not None else 0.0
-        vol = report.gws_volume if report.gws_volume is not None else 0.0
-        eps, vol = float(eps), float(vol)
-        return (eps if np.isfinite(eps) else 0.0, vol if np.isfinite(vol) else 0.0)
+    _key = staticmethod(ranking_key)
 
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
@@ -305,18 +261,8 @@ class SynergyPlanner(PlannerBase):
         rng = np.random.default_rng(seed)
         t_start = time.perf_counter()
 
-        _, extents = object_frame(obj)
-        if extents[0] < MIN_OBJECT_EXTENT:
-            self.reason_ = (
-                f"object too small: largest extent {extents[0] * 1e3:.1f} mm < "
-                f"{MIN_OBJECT_EXTENT * 1e3:.0f} mm"
-            )
-            return []
-        if extents[2] > MAX_GRASP_WIDTH:
-            self.reason_ = (
-                f"object too large: smallest extent {extents[2] * 1e3:.0f} mm > "
-                f"hand aperture {MAX_GRASP_WIDTH * 1e3:.0f} mm"
-            )
+        self.reason_ = size_reason(obj)
+        if self.reason_:
             return []
 
         basis = self._basis
