@@ -44,16 +44,11 @@ DEFAULT_OBJECTS = (
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
     import numpy as np
+
+    from handsim.bench.manifest import machine as machine_facts
+
+    cpu = machine_facts()["cpu"]
 
     return (
         f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
