@@ -71,13 +71,11 @@ from handsim.contacts import friction_edges, tangent_frames
 from handsim.errors import HandsimError
 from handsim.quality import N_EDGES, hull_metrics
 from handsim.synergy import load_basis
-from planners.base import PlannerBase, check_n_grasps
+from planners.base import check_n_grasps
 from planners.closing import (
     CloseSettings,
-    execute_pregrasp,
+    ClosingPlanner,
     finger_model,
-    ranking_key,
-    score,
     size_reason,
 )
 from planners.grasp import Grasp, StageRecord
@@ -338,7 +336,7 @@ def segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.nda
 
 
 # ---------------------------------------------------------------------- planner
-class AnnealPlanner(PlannerBase):
+class AnnealPlanner(ClosingPlanner):
     """GraspIt!'s eigengrasp simulated annealing, then stage-2 closing and scoring.
 
     Parameters
@@ -635,17 +633,6 @@ class AnnealPlanner(PlannerBase):
         pool[:] = keep[: self.best_list_size]
 
     # ------------------------------------------------------------------ stage 2
-    def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
-        """Approach + adaptive closing from a pre-grasp (planners.closing)."""
-        return execute_pregrasp(
-            hand, obj, self._basis, t_pre, z_pre, self._settings, self.mu, self.model
-        )
-
-    def _score(self, hand, obj, t, result, contacts):
-        return score(hand, obj, self._basis, t, result, contacts)
-
-    _key = staticmethod(ranking_key)
-
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
         """Ranked grasps (best first); [] with ``self.reason_`` when none is found."""

@@ -25,6 +25,7 @@ from handsim.collision import clearance, sphere_centres, sphere_set
 from handsim.contacts import Contacts
 from handsim.hand import Hand
 from handsim.synergy import SynergyBasis
+from planners.base import PlannerBase
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
@@ -427,3 +428,22 @@ def ranking_key(report) -> tuple[float, float]:
         v = 0.0 if value is None else float(value)
         out.append(v if np.isfinite(v) else 0.0)
     return out[0], out[1]
+
+
+class ClosingPlanner(PlannerBase):
+    """A planner whose stage 2 is :func:`execute_pregrasp` in the synergy basis.
+
+    Subclasses set ``self._basis`` (a SynergyBasis) and ``self._settings``
+    (CloseSettings) in ``plan`` and have ``mu`` and ``model`` hyper-parameters.
+    """
+
+    def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
+        """Approach + adaptive closing from a pre-grasp."""
+        return execute_pregrasp(
+            hand, obj, self._basis, t_pre, z_pre, self._settings, self.mu, self.model
+        )
+
+    def _score(self, hand, obj, t, result, contacts):
+        return score(hand, obj, self._basis, t, result, contacts)
+
+    _key = staticmethod(ranking_key)

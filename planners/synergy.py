@@ -40,14 +40,12 @@ from handsim.collision import batch_min_clearance, surface_offsets
 from handsim.config import DEFAULT_MU
 from handsim.errors import HandsimError
 from handsim.synergy import load_basis
-from planners.base import PlannerBase, check_n_grasps
+from planners.base import check_n_grasps
 from planners.closing import (
     CloseSettings,
-    execute_pregrasp,
+    ClosingPlanner,
     min_clearance,
     object_frame,
-    ranking_key,
-    score,
     size_reason,
 )
 from planners.grasp import Grasp, StageRecord
@@ -77,7 +75,7 @@ def _frame(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-class SynergyPlanner(PlannerBase):
+class SynergyPlanner(ClosingPlanner):
     """SynGrasp-style three-stage planner in the synergy subspace.
 
     Parameters
@@ -239,17 +237,6 @@ class SynergyPlanner(PlannerBase):
         return t, z, q, float(res.fun)
 
     # ------------------------------------------------------------------ stages 2+3
-    def _execute(self, hand, obj, t_pre: np.ndarray, z_pre: np.ndarray):
-        """Approach + adaptive closing from a pre-grasp (planners.closing)."""
-        return execute_pregrasp(
-            hand, obj, self._basis, t_pre, z_pre, self._settings, self.mu, self.model
-        )
-
-    def _score(self, hand, obj, t, result, contacts):
-        return score(hand, obj, self._basis, t, result, contacts)
-
-    _key = staticmethod(ranking_key)
-
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> list[Grasp]:
         """Ranked grasps (best first); [] with ``self.reason_`` when none is found."""
