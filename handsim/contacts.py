@@ -80,13 +80,15 @@ def _models(value: str | Sequence[str], n: int) -> tuple[str, ...]:
     return out
 
 
-def _nonnegative(name: str, value: Any) -> float:
+def check_number(name: str, value: Any, positive: bool = False) -> float:
+    """``value`` as a finite float that is >= 0 (or > 0 with ``positive``)."""
     try:
         x = float(value)
     except (TypeError, ValueError):
         raise HandsimError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or x < 0:
-        raise HandsimError(f"{name} must be finite and >= 0, got {value!r}")
+    if not math.isfinite(x) or x < 0 or (positive and x == 0):
+        rule = "> 0" if positive else ">= 0"
+        raise HandsimError(f"{name} must be finite and {rule}, got {value!r}")
     return x
 
 
@@ -146,9 +148,9 @@ class Contacts:
         set_(self, "normals", normals)
         set_(self, "links", _names("links", self.links, n))
         set_(self, "keypoints", _names("keypoints", self.keypoints, n))
-        set_(self, "mu", _nonnegative("mu", self.mu))
+        set_(self, "mu", check_number("mu", self.mu))
         set_(self, "model", _models(self.model, n))
-        set_(self, "torsion", _nonnegative("torsion", self.torsion))
+        set_(self, "torsion", check_number("torsion", self.torsion))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -325,7 +327,7 @@ def friction_edges(frames: np.ndarray, mu: float, n_edges: int = 8) -> np.ndarra
     """
     if int(n_edges) != n_edges or n_edges < 3:
         raise HandsimError(f"n_edges must be an integer >= 3, got {n_edges!r}")
-    mu = _nonnegative("mu", mu)
+    mu = check_number("mu", mu)
     th = 2.0 * np.pi * np.arange(int(n_edges)) / int(n_edges)
     nv = frames[:, None, :, 0]
     t1 = frames[:, None, :, 1]

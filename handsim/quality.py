@@ -48,6 +48,7 @@ from handsim.contacts import (
     MODEL_COMPONENTS,
     SOFT,
     Contacts,
+    check_number,
     contact_jacobian,
     friction_edges,
     tangent_frames,
@@ -154,7 +155,7 @@ def grasp_matrix(
             G[3:6, col] = contacts.normals[i]
             col += 1
     if characteristic_length is not None:
-        G[3:6] /= _positive("characteristic_length", characteristic_length)
+        G[3:6] /= check_number("characteristic_length", characteristic_length, positive=True)
     return G
 
 
@@ -215,7 +216,7 @@ def primitive_wrenches(
     hull is the L1 grasp wrench space (sum of normal forces <= 1).
     """
     centre = _vec3("centre", centre)
-    L = _positive("characteristic_length", characteristic_length)
+    L = check_number("characteristic_length", characteristic_length, positive=True)
     if contacts.n == 0:
         return np.zeros((0, 6))
     frames = tangent_frames(contacts.points, contacts.normals, centre)
@@ -243,16 +244,6 @@ def _vec3(name: str, value: Any) -> np.ndarray:
     if arr.shape != (3,) or not np.isfinite(arr).all():
         raise HandsimError(f"{name} must be a finite (3,) vector, got {np.asarray(value)!r}")
     return arr
-
-
-def _positive(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise HandsimError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0:
-        raise HandsimError(f"{name} must be finite and > 0, got {value!r}")
-    return x
 
 
 def _rank(A: np.ndarray) -> int:
@@ -785,7 +776,7 @@ def synergy_force_distribution(
     """
     import cvxpy as cp  # noqa: F401  (fail here if cvxpy is missing)
 
-    L = _positive("characteristic_length", characteristic_length)
+    L = check_number("characteristic_length", characteristic_length, positive=True)
     J = np.asarray(J, dtype=float)
     if J.ndim != 2 or J.shape[0] != contacts.n_l or not np.isfinite(J).all():
         raise HandsimError(f"J must be a finite ({contacts.n_l}, n_q) array, got {J.shape}")
@@ -1086,10 +1077,10 @@ def evaluate_contacts(
     L = (
         default_characteristic_length(contacts.points, centre)
         if characteristic_length is None
-        else _positive("characteristic_length", characteristic_length)
+        else check_number("characteristic_length", characteristic_length, positive=True)
     )
     if mass is not None:
-        mass = _positive("mass", mass)
+        mass = check_number("mass", mass, positive=True)
     if J is not None:
         J = np.asarray(J, dtype=float)
         if J.ndim == 3:
