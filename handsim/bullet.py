@@ -9,6 +9,10 @@ itself, and the simulator (handsim.sim) re-targets each DIP from its measured PI
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +30,29 @@ class BulletHand:
     body: int
     joint_index: dict[str, int]  # revolute joint name -> PyBullet joint index
     link_index: dict[str, int]  # link name -> PyBullet link index (-1 = palm/base)
+
+
+@contextlib.contextmanager
+def _quiet_stdout(enabled: bool = True) -> Iterator[None]:
+    """Silence the C-level standard output (file descriptor 1) inside the block.
+
+    PyBullet's URDF_MERGE_FIXED_LINKS prints one "processing"/"merge" line per link
+    with printf; this keeps them out of the CLI's tables and the logs.
+    """
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            try:
+                yield
+            finally:
+                os.dup2(saved, 1)
+    finally:
+        os.close(saved)
 
 
 def load_hand_body(
@@ -48,14 +75,15 @@ def load_hand_body(
         flags |= p.URDF_MERGE_FIXED_LINKS
     if self_collision:
         flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-    body = p.loadURDF(
-        str(hand.urdf_path),
-        basePosition=t[:3, 3].tolist(),
-        baseOrientation=matrix_to_quat_xyzw(t[:3, :3]).tolist(),
-        useFixedBase=fixed_base,
-        flags=flags,
-        physicsClientId=client,
-    )
+    with _quiet_stdout(merge_fixed_links):
+        body = p.loadURDF(
+            str(hand.urdf_path),
+            basePosition=t[:3, 3].tolist(),
+            baseOrientation=matrix_to_quat_xyzw(t[:3, :3]).tolist(),
+            useFixedBase=fixed_base,
+            flags=flags,
+            physicsClientId=client,
+        )
     joint_index: dict[str, int] = {}
     link_index: dict[str, int] = {p.getBodyInfo(body, physicsClientId=client)[0].decode(): -1}
     for i in range(p.getNumJoints(body, physicsClientId=client)):

@@ -38,6 +38,8 @@ class Grasp:
     metrics : a :class:`handsim.quality.QualityReport` or None.
     trace : stage records, in order.
     status / reason : "ok", or why no grasp was found.
+    sim : the :class:`handsim.sim.validate.SimResult` of a physics check the planner ran
+        (``physics`` parameter of the synergy planner), or None.
     """
 
     world_from_palm: np.ndarray
@@ -54,3 +56,4 @@ class Grasp:
     status: str = "ok"
     reason: str = ""
     object_spec: str = ""
+    sim: Any = None

@@ -49,6 +49,7 @@ from planners.closing import (
     size_reason,
 )
 from planners.grasp import Grasp, StageRecord
+from planners.physics import check_physics, physics_rank
 
 log = logging.getLogger(__name__)
 
@@ -90,6 +91,10 @@ class SynergyPlanner(ClosingPlanner):
     refine_iters : local refinement trials per grasp in the force-closure stage.
     mu, model : friction coefficient and contact model used for scoring.
     optimise_evals : function evaluations per pre-grasp optimisation.
+    physics : "none" (default), "disturb" or "lift": validate the force-closure
+        candidates in PyBullet (planners.physics) and rank the ones that hold first.
+    physics_budget : with ``physics``, force-closure candidates collected and
+        simulated at most (at least ``n_grasps``).
     """
 
     name = "synergy"
@@ -108,6 +113,8 @@ class SynergyPlanner(ClosingPlanner):
         mu: float = DEFAULT_MU,
         model: str = "hard",
         optimise_evals: int = 150,
+        physics: str = "none",
+        physics_budget: int = 8,
     ):
         self.k = k
         self.basis = basis
@@ -120,6 +127,8 @@ class SynergyPlanner(ClosingPlanner):
         self.mu = mu
         self.model = model
         self.optimise_evals = optimise_evals
+        self.physics = physics
+        self.physics_budget = physics_budget
 
     # ------------------------------------------------------------------ checks
     def _validate(self) -> None:
@@ -137,6 +146,7 @@ class SynergyPlanner(ClosingPlanner):
             raise HandsimError(f"model must be 'hard' or 'soft', got {self.model!r}")
         if not self.mu >= 0:
             raise HandsimError(f"mu must be >= 0, got {self.mu!r}")
+        check_physics(self.physics, self.physics_budget)
 
     # ------------------------------------------------------------------ stage 1
     def _candidates(self, hand, obj, rng: np.random.Generator, z_open: np.ndarray):
@@ -269,10 +279,12 @@ class SynergyPlanner(ClosingPlanner):
 
         grasps: list[Grasp] = []
         reasons: dict[str, int] = {}
+        # Keep executing candidates until enough force-closure grasps are found (n_grasps,
+        # or the physics budget); grasps without force closure fill the list only when
+        # candidates run out.
+        wanted = n_grasps if self.physics == "none" else max(n_grasps, self.physics_budget)
         for idx in order:
-            # Keep executing candidates until n_grasps force-closure grasps are found;
-            # grasps without force closure fill the list only when candidates run out.
-            if sum(bool(g.metrics.force_closure) for g in grasps) >= n_grasps:
+            if sum(bool(g.metrics.force_closure) for g in grasps) >= wanted:
                 break
             ts = time.perf_counter()
             t_pre, z_pre, q_pre, q0_val = self._optimise(hand, obj, poses[idx], z_open)
@@ -373,6 +385,11 @@ class SynergyPlanner(ClosingPlanner):
         grasps.sort(
             key=lambda g: (bool(g.metrics.force_closure), *self._key(g.metrics)), reverse=True
         )
+        if self.physics != "none" and grasps:
+            closed = [g for g in grasps if g.metrics.force_closure]
+            others = [g for g in grasps if not g.metrics.force_closure]
+            ranked = physics_rank(hand, obj, closed, self.physics, n_grasps, self.physics_budget)
+            grasps = ranked + others
         if not grasps:
             detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
             self.reason_ = f"no grasp from {len(order)} candidates ({kind}): {detail}"

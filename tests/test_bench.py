@@ -178,8 +178,16 @@ def test_default_and_quick_configs():
     families = {catalogue.find(s.split(":", 1)[1]).recipe for s in cfg.objects}
     assert len(cfg.objects) >= 6 and len(families) >= 6
     labels = [p.label for p in cfg.planners]
-    assert set(labels) <= set(base.available()) and "synergy" in labels
-    assert set(labels) | set(cfg.skipped_planners) == {"synergy", "energy", "anneal"}
+    targets = [p.target for p in cfg.planners]
+    assert set(targets) <= set(base.available()) and "synergy" in labels
+    assert set(labels) | set(cfg.skipped_planners) == {
+        "synergy",
+        "synergy-physics",
+        "energy",
+        "anneal",
+    }
+    physics = next(p for p in cfg.planners if p.label == "synergy-physics")
+    assert physics.target == "synergy" and physics.params == {"physics": "disturb"}
     assert cfg.demo and cfg.protocol == "disturb"
     spec = parse_config({"objects": ["ycb:*"], "seeds": 3, "grasps": 5, "planners": [TOY]})
     q = quick(spec)
@@ -195,7 +203,8 @@ def test_ycb_like_config_lists_the_whole_catalogue_and_all_planners():
 
     cfg = load_config(HERE.parent / "benchmarks" / "ycb_like.toml")
     assert cfg.objects == tuple(e.spec for e in catalogue.entries())
-    assert sorted(p.label for p in cfg.planners) == sorted(base.REGISTRY)
+    assert sorted({p.target for p in cfg.planners}) == sorted(base.REGISTRY)
+    assert "synergy-physics" in {p.label for p in cfg.planners}
     assert cfg.protocol == "disturb" and cfg.demo and len(cfg.seeds) >= 3
 
 

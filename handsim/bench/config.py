@@ -81,6 +81,8 @@ DEFAULT: dict[str, Any] = {
     "on_missing_planner": "skip",
     "planners": [
         {"name": "synergy"},
+        # the same planner with physics in the loop (planners/physics.py)
+        {"name": "synergy", "label": "synergy-physics", "params": {"physics": "disturb"}},
         {"name": "energy"},
         {"name": "anneal"},  # a short budget is set by default_config()
     ],

@@ -196,7 +196,11 @@ def grasp_row(job: Job, family: str, hand, obj, grasp, rank: int, n: int, plan_t
         errors.append(error_text("penetration", exc))
     if job.protocol != "none":
         try:
-            result = get_validate()(hand, obj, grasp, protocol=job.protocol, seed=job.seed)
+            result = getattr(grasp, "sim", None)
+            if result is None or result.protocol != job.protocol:
+                # A planner with a physics check already simulated this grasp with the
+                # same protocol (default SimConfig, no pose noise): reuse that verdict.
+                result = get_validate()(hand, obj, grasp, protocol=job.protocol, seed=job.seed)
             row.update(sim_columns(result))
         except Exception as exc:
             log.debug("validate failed: %s", traceback.format_exc())

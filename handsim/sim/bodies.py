@@ -18,6 +18,13 @@ from handsim.errors import HandsimError
 #: Colour of simulated objects (RGBA): a saturated blue the skin-coloured hand never has.
 OBJECT_RGBA = (0.15, 0.35, 0.85, 1.0)
 
+#: Collision margin (m) of object shapes. Bullet's default for a convex mesh is 1 mm:
+#: the body then collides 1 mm outside the mesh the planners and the analysis use
+#: (measured with a probe sphere against the tomato soup can), so a grasp planned to
+#: touch started 1 mm inside the object and penetration recovery pushed it away. Zero
+#: makes PyBullet's surface the mesh's surface.
+OBJECT_COLLISION_MARGIN = 0.0
+
 
 @dataclass(frozen=True)
 class Sphere:
@@ -130,6 +137,8 @@ def create_object_body(obj, client: int, world_from_object: np.ndarray) -> int:
         localInertiaDiagonal=eigvals.tolist(),
         physicsClientId=client,
     )
+    if not isinstance(obj, Sphere):  # a sphere's margin is its radius in Bullet
+        p.changeDynamics(body, -1, collisionMargin=OBJECT_COLLISION_MARGIN, physicsClientId=client)
     return body
 
 

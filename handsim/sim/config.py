@@ -62,20 +62,27 @@ class SimConfig:
     constraint_max_force : maxForce (N) of the JOINT_FIXED constraint holding the
         floating palm; ~100× the hand's weight (0.47 kg · g ≈ 4.6 N).
     torque_caps : per-joint caps (N·m), see :data:`DEFAULT_TORQUE_CAPS`.
-    position_gain, velocity_gain : PyBullet POSITION_CONTROL gains (Kp, Kd).
+    position_gain, velocity_gain : PyBullet POSITION_CONTROL gains (Kp, Kd). Kp = 1
+        makes a free finger track the closing motion (0.35 s from open to power) with
+        no lag; with 0.3 the PIPs were still 1.2 rad short at the end of closing, so
+        the MCPs met the object first and pushed it away before the fingers wrapped.
     dip_position_gain : Kp of the DIPs, which track 2/3 · measured PIP each step.
     self_collision : collide the hand's links with each other (parents excluded).
     merge_fixed_links : fold the massless keypoint/fingertip frames into their parent
-        links when loading (12 fewer bodies, about 20 % faster steps; off by default
-        because it changed the outcome of the reference power grasp).
+        links when loading (12 fewer links; steps 25-35 % faster in contact, see
+        benchmarks/bench_sim.py). On by default since hand-object spinning and rolling
+        friction were corrected (handsim.sim.world); the reference power grasp holds
+        either way.
     contact_stiffness, contact_damping : optional compliant hand contacts (N/m,
         N·s/m) on every hand link; 0 (default) keeps PyBullet's rigid contacts (a
         3e4 N/m pad spring was tried and held the test grasps worse).
     coupling_slack : how far (rad, in DIP terms) a PIP target may lead the measured
         DIP: each step the DIP target is 2/3 of the measured PIP, and the PIP target
-        is kept within ±slack/(2/3) of 3/2 · measured DIP. (A JOINT_GEAR was tried
-        and rejected: its axis convention depends on the link frames and it coupled
-        the index and middle fingers with the wrong sign.)
+        is kept within ±slack/(2/3) of 3/2 · measured DIP. The slack bounds the PIP's
+        speed (a position motor's speed is proportional to its error): 0.05 lets the
+        pair follow the closing motion while the coupling error stays ≈ 0.02 rad.
+        (A JOINT_GEAR was tried and rejected: its axis convention depends on the link
+        frames and it coupled the index and middle fingers with the wrong sign.)
 
     Execution
     ---------
@@ -114,12 +121,12 @@ class SimConfig:
 
     constraint_max_force: float = 500.0
     torque_caps: MappingProxyType = field(default_factory=lambda: DEFAULT_TORQUE_CAPS)
-    position_gain: float = 0.3
-    dip_position_gain: float = 0.3
+    position_gain: float = 1.0
+    dip_position_gain: float = 1.0
     velocity_gain: float = 1.0
     self_collision: bool = True
-    merge_fixed_links: bool = False
-    coupling_slack: float = 0.02
+    merge_fixed_links: bool = True
+    coupling_slack: float = 0.05
     contact_stiffness: float = 0.0
     contact_damping: float = 100.0
 

@@ -46,7 +46,7 @@ class Monitor:
         if contacts:
             deepest = -min(c.distance for c in contacts)
             self.max_penetration = max(self.max_penetration, deepest)
-        pos = self.obj.pose()[:3, 3]
+        pos = self.obj.position()
         if not np.all(np.isfinite(pos)):
             raise SimulationError("object pose became NaN")
 

@@ -232,7 +232,6 @@ def validate(
 def _disturb(world, sim_hand, sim_obj, monitor, observer):
     cfg = world.config
     force_n = sim_obj.mass * cfg.disturb_accel
-    lost_mm = 2.0 * cfg.max_displacement_mm
     disp, rot = {}, {}
     closed_time = world.time
     sim_time = 0.0
@@ -251,8 +250,8 @@ def _disturb(world, sim_hand, sim_obj, monitor, observer):
                     observer(StepEvent(f"disturb {name}", i, n, world, sim_hand, sim_obj))
                 if i % 8 == 7 or i == n - 1:
                     d, r = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
-                    if d > lost_mm:  # clearly lost: stop this direction early
-                        break
+                    if d >= cfg.max_displacement_mm or r >= cfg.max_rotation_deg:
+                        break  # this direction has failed: the rest would not change that
             sim_time += world.time - closed_time
         disp[name], rot[name] = round(d, 3), round(r, 3)
     world.time = closed_time + sim_time

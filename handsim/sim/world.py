@@ -11,6 +11,18 @@ Every call passes ``physicsClientId``; nothing is module-level. ::
 PyBullet combines the two bodies' friction coefficients by *multiplying* them, so
 the hand links and the table get coefficient 1 and the object carries the pair's
 value (``config.mu``): hand-object and table-object contacts then use exactly μ.
+
+Spinning and rolling friction combine differently, crosswise with the lateral
+coefficients (Bullet's ``btManifoldResult``): ``spin = spin_a·μ_b + spin_b·μ_a``, and
+the same for rolling. The hand links therefore carry 0 for both, and the hand-object
+pair's values (``config.spinning_friction``, ``config.rolling_friction``) are the
+object's alone; coefficient 1 there gave every hand-object contact ≈ 0.6 m of
+spinning *and* rolling resistance, and three more solver rows per contact point.
+Bullet adds the spinning-friction row only together with the two rolling rows, i.e.
+only when the combined rolling friction is > 0: with the default
+``rolling_friction = 0`` hand-object contacts have no torsional friction. The table
+still carries 1 (table-object contacts: ≈ 0.6 m rolling resistance), which the
+``lift`` protocol's tests currently rely on to keep a released ball in place.
 """
 
 from __future__ import annotations
@@ -50,11 +62,28 @@ def _link_from_inertial(client: int, body: int, link: int = -1) -> np.ndarray:
     return pose_matrix(quat_xyzw_to_matrix(info[4]), info[3])
 
 
-def base_pose(client: int, body: int) -> np.ndarray:
-    """world_from_link (4, 4) of a body's base *link frame* (not its inertial frame)."""
+def _pose_from_bullet(pos, orn) -> np.ndarray:
+    """(4, 4) from a PyBullet position and (x, y, z, w) quaternion.
+
+    ``getMatrixFromQuaternion`` is Bullet's own conversion: ~1 µs against ~60 µs for
+    scipy's Rotation, which mattered because the monitors read poses every step.
+    """
+    t = np.eye(4)
+    t[:3, :3] = np.reshape(p.getMatrixFromQuaternion(orn), (3, 3))
+    t[:3, 3] = pos
+    return t
+
+
+def base_pose(client: int, body: int, inertial_from_link: np.ndarray | None = None) -> np.ndarray:
+    """world_from_link (4, 4) of a body's base *link frame* (not its inertial frame).
+
+    ``inertial_from_link`` (4, 4), the inverse of the base's inertial frame, may be
+    passed when cached (it is fixed once the body exists); it is read otherwise.
+    """
     pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
-    world_from_inertial = pose_matrix(quat_xyzw_to_matrix(orn), pos)
-    return world_from_inertial @ _inv(_link_from_inertial(client, body))
+    if inertial_from_link is None:
+        inertial_from_link = _inv(_link_from_inertial(client, body))
+    return _pose_from_bullet(pos, orn) @ inertial_from_link
 
 
 def reset_base_pose(client: int, body: int, world_from_link: np.ndarray) -> None:
@@ -74,10 +103,16 @@ class SimObject:
         self.obj = obj
         self.body = body
         self.mass = float(obj.mass)
+        self._inertial_from_link = _inv(_link_from_inertial(world.client, body))
 
     def pose(self) -> np.ndarray:
         """world_from_object (4, 4)."""
-        return base_pose(self.world.client, self.body)
+        return base_pose(self.world.client, self.body, self._inertial_from_link)
+
+    def position(self) -> np.ndarray:
+        """(3,) world position of the centre of mass (the object frame's origin), m."""
+        pos, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        return np.array(pos)
 
     def reset_pose(self, world_from_object: np.ndarray) -> None:
         reset_base_pose(self.world.client, self.body, world_from_object)
@@ -128,13 +163,15 @@ class SimHand:
         for d in self._dip:
             self._kp[d] = cfg.dip_position_gain
         self._kd = [cfg.velocity_gain] * len(names)
-        self._palm_from_com = _inv(_link_from_inertial(world.client, self.body))
+        self._com_from_palm = _inv(_link_from_inertial(world.client, self.body))
+        self._link_names = {v: k for k, v in bh.link_index.items()}
+        self._zero_velocities = [0.0] * len(self.joint_ids)
         self.coupling_error_max = 0.0
 
     # -- palm -------------------------------------------------------------------
     def palm_pose(self) -> np.ndarray:
         """world_from_palm (4, 4), the palm link frame."""
-        return base_pose(self.world.client, self.body)
+        return base_pose(self.world.client, self.body, self._com_from_palm)
 
     def move(self, world_from_palm: np.ndarray) -> None:
         """Set the constraint's target palm pose (the solver pulls the palm there)."""
@@ -190,13 +227,12 @@ class SimHand:
         target[self._pip] = np.clip(
             target[self._pip], lead - slack / DIP_RATIO, lead + slack / DIP_RATIO
         )
-        n = len(self.joint_ids)
         p.setJointMotorControlArray(
             self.body,
             self.joint_ids,
             p.POSITION_CONTROL,
             targetPositions=target.tolist(),
-            targetVelocities=[0.0] * n,
+            targetVelocities=self._zero_velocities,
             forces=self.forces,
             positionGains=self._kp,
             velocityGains=self._kd,
@@ -320,7 +356,7 @@ class World:
             body,
             -1,
             lateralFriction=1.0,
-            spinningFriction=1.0,
+            spinningFriction=1.0,  # not 0 like the hand's: see the module docstring
             rollingFriction=1.0,
             restitution=0.0,
             physicsClientId=c,
@@ -360,8 +396,8 @@ class World:
                 bh.body,
                 link,
                 lateralFriction=1.0,
-                spinningFriction=1.0,
-                rollingFriction=1.0,
+                spinningFriction=0.0,  # the object carries the pair's value (see top)
+                rollingFriction=0.0,
                 restitution=0.0,
                 physicsClientId=c,
                 **soft,
@@ -422,7 +458,7 @@ class World:
     def contacts(self, sim_hand: SimHand, sim_obj: SimObject) -> list[Contact]:
         """Current hand-object contact points (after the last step)."""
         c = self._require()
-        names = {v: k for k, v in sim_hand.bh.link_index.items()}
+        names = sim_hand._link_names
         pts = p.getContactPoints(sim_hand.body, sim_obj.body, physicsClientId=c)
         return [
             Contact(
