@@ -30,6 +30,7 @@ batch API :func:`evaluate_batch` is safe.
 from __future__ import annotations
 
 import concurrent.futures
+import functools
 import logging
 import math
 import os
@@ -89,8 +90,13 @@ def wrench_directions() -> np.ndarray:
     The 12 signed axes ``+-e_i`` followed by the 32 vertices ``(+-1, ..., +-1)/sqrt(6)``
     of the 6-cube with an even number of minus signs (a half-cube, symmetric under
     ``w -> -w``), in lexicographic sign order. Together they cover the unit sphere of
-    R^6 with no direction more than ~50 degrees from the set.
+    R^6 with no direction more than ~50 degrees from the set. Returns a new array.
     """
+    return _wrench_directions().copy()
+
+
+@functools.cache
+def _wrench_directions() -> np.ndarray:
     axes = np.vstack([np.eye(6), -np.eye(6)])
     signs = []
     for k in range(64):
@@ -270,50 +276,94 @@ class ClosureResult:
     reason: str
 
 
+_HIGHS = threading.local()
+
+
+def _highs() -> Any:
+    """This thread's HiGHS instance, or None without highspy (rebuilt after a fork).
+
+    Creating and configuring a ``Highs`` costs about as much as solving the 7-row LP,
+    so each thread keeps one. ``passModel`` replaces the model and clears the
+    previous solution and basis, so a solve does not depend on what ran before.
+    Presolve is off: on a dense 7-row LP it costs more than the simplex itself.
+    """
+    if getattr(_HIGHS, "pid", None) != os.getpid():
+        try:
+            from highspy import _core as highs_core
+        except ImportError:  # pragma: no cover - highspy ships with cvxpy
+            _HIGHS.solver, _HIGHS.core = None, None
+        else:
+            h = highs_core._Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("presolve", "off")
+            h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+            h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+            _HIGHS.solver, _HIGHS.core = h, highs_core
+        _HIGHS.pid = os.getpid()
+    return _HIGHS.solver
+
+
+@functools.cache
+def _lp_data(m: int) -> dict[str, np.ndarray]:
+    """The parts of the LP of :func:`_lp_max_min_weight` that depend only on ``m``.
+
+    Columns ``(beta_1..beta_m, d)``, rows ``(W^T (beta + d 1) = 0, sum(beta) + m d = 1)``;
+    the constraint matrix is stored dense column by column. Read-only arrays.
+    """
+    n_col = m + 1
+    data = {
+        "cost": np.r_[np.zeros(m), -1.0],  # minimise -d
+        "col_lower": np.r_[np.zeros(m), -1.0],
+        "col_upper": np.r_[np.full(m, np.inf), 1.0],
+        "rhs": np.r_[np.zeros(6), 1.0],
+        "start": np.arange(0, 7 * n_col, 7, dtype=np.int32),
+        "index": np.tile(np.arange(7, dtype=np.int32), n_col),
+        "integrality": np.zeros(n_col, dtype=np.int32),  # all continuous
+    }
+    for a in data.values():
+        a.flags.writeable = False
+    return data
+
+
 def _lp_max_min_weight(W: np.ndarray) -> tuple[bool, float]:
     """max d s.t. W^T (beta + d 1) = 0, sum(beta) + m d = 1, beta >= 0 (HiGHS)."""
     m = W.shape[0]
-    A = np.empty((7, m + 1))
-    A[:6, :m] = W.T
-    A[:6, m] = W.sum(axis=0)
-    A[6, :m] = 1.0
-    A[6, m] = float(m)
-    b = np.zeros(7)
-    b[6] = 1.0
-    try:
-        from highspy import _core as highs_core
-    except ImportError:  # pragma: no cover - highspy ships with cvxpy
-        highs_core = None
-    if highs_core is None:  # pragma: no cover
+    At = np.empty((m + 1, 7))  # the constraint matrix, transposed: one row per column
+    At[:m, :6] = W
+    At[m, :6] = W.sum(axis=0)
+    At[:m, 6] = 1.0
+    At[m, 6] = float(m)
+    lp = _lp_data(m)
+    h = _highs()
+    if h is None:  # pragma: no cover
         from scipy.optimize import linprog
 
-        c = np.zeros(m + 1)
-        c[-1] = -1.0
-        res = linprog(c, A_eq=A, b_eq=b, bounds=[(0, None)] * m + [(-1.0, 1.0)], method="highs")
+        bounds = list(zip(lp["col_lower"], lp["col_upper"], strict=True))
+        res = linprog(lp["cost"], A_eq=At.T, b_eq=lp["rhs"], bounds=bounds, method="highs")
         return res.status == 0, (-float(res.fun) if res.status == 0 else math.nan)
-    h = highs_core._Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-    h.setOptionValue("dual_feasibility_tolerance", 1e-10)
-    lp = highs_core.HighsLp()
-    lp.num_col_ = m + 1
-    lp.num_row_ = 7
-    cost = np.zeros(m + 1)
-    cost[-1] = -1.0
-    lp.col_cost_ = cost
-    lp.col_lower_ = np.concatenate([np.zeros(m), [-1.0]])
-    lp.col_upper_ = np.concatenate([np.full(m, highs_core.kHighsInf), [1.0]])
-    lp.row_lower_ = b
-    lp.row_upper_ = b
-    lp.a_matrix_.format_ = highs_core.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.arange(0, 7 * (m + 2), 7, dtype=np.int32)
-    lp.a_matrix_.index_ = np.tile(np.arange(7, dtype=np.int32), m + 1)
-    lp.a_matrix_.value_ = np.ascontiguousarray(A.T).ravel()
-    h.passModel(lp)
+    core = _HIGHS.core
+    # the array form of passModel: no HighsLp object to fill field by field
+    h.passModel(
+        m + 1,  # columns
+        7,  # rows
+        7 * (m + 1),  # non-zeros
+        int(core.MatrixFormat.kColwise),
+        int(core.ObjSense.kMinimize),
+        0.0,  # objective offset
+        lp["cost"],
+        lp["col_lower"],
+        lp["col_upper"],
+        lp["rhs"],  # row lower = row upper: equalities
+        lp["rhs"],
+        lp["start"],
+        lp["index"],
+        At.ravel(),
+        lp["integrality"],
+    )
     h.run()
-    if h.getModelStatus() != highs_core.HighsModelStatus.kOptimal:
+    if h.getModelStatus() != core.HighsModelStatus.kOptimal:
         return False, math.nan
-    return True, -float(h.getInfo().objective_function_value)
+    return True, -float(h.getObjectiveValue())
 
 
 def force_closure_wrenches(W: np.ndarray) -> ClosureResult:
@@ -367,7 +417,7 @@ class HullResult:
     reason: str
 
 
-def hull_metrics(W: np.ndarray, qhull_options: str = "QJ") -> HullResult:
+def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
     """Epsilon and volume of the L1 grasp wrench space ``conv(W)``, W (m, 6).
 
     ``epsilon = min_k (-b_k)`` over the hull facets ``a_k . w + b_k <= 0`` (``|a_k| = 1``):
@@ -379,9 +429,12 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "QJ") -> HullResult:
     wrenches; with the geometry fixed it scales as ``L^-3``.
 
     A wrench set of rank < 6 (flat, e.g. mu = 0 or too few contacts) gives 0 and 0
-    with a reason, never an exception. qhull runs with ``QJ`` (joggled input: always
-    simplicial facets, about twice as fast as merging in 6-D, perturbation ~1e-11);
-    if it fails the merged hull (``Qt``) is tried.
+    with a reason, never an exception. qhull runs with ``Q0`` (no pre-merging: the
+    fastest option in 6-D, about 25 % faster than joggling with ``QJ`` and 2-3 times
+    faster than merging with ``Qt``, and it agrees with ``Qt`` to ~1e-14 on grasp
+    wrenches). Without merging, qhull raises on the precision problems it detects
+    (nearly coplanar facets); then the joggled (``QJ``, perturbation ~1e-11) and the
+    merged (``Qt``) hulls are tried in turn.
     """
     W = np.asarray(W, dtype=float).reshape(-1, 6)
     if W.shape[0] < 7:
@@ -391,7 +444,7 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "QJ") -> HullResult:
         return HullResult(0.0, 0.0, f"flat wrench set (affine rank {rank} < 6)")
     hull = None
     reason = OK
-    for opts in (qhull_options, "Qt"):
+    for opts in dict.fromkeys((qhull_options, "QJ", "Qt")):
         try:
             hull = ConvexHull(np.array(W, copy=True), qhull_options=opts)
             break
@@ -464,21 +517,57 @@ def _cone_constraints(cp: Any, F: Any, lay: Mapping[str, np.ndarray], mu: Any, g
     return cons
 
 
+def _flat(cp: Any, X: Any) -> Any:
+    """The entries of a (k, K) expression as a (k K,) vector, column by column."""
+    return cp.reshape(X, (X.shape[0] * X.shape[1],), order="F")
+
+
 def _build_epsilon_soc(model: tuple[str, ...], n_dir: int) -> dict[str, Any]:
+    """The conic dual of the reach problems of :func:`epsilon_soc`, one block per direction.
+
+    With the contact-local forces scaled to unit cones, ``u_i = (f_n, f_t / mu[, m_n /
+    gamma])``, the reach along ``w`` is ``max t`` s.t. ``A u = t w``, ``sum_i u_i,n <= 1``,
+    ``||u_i,t|| <= u_i,n`` (and ``|u_i,m| <= u_i,n``) with ``A = G_L R diag(1, mu, mu[,
+    gamma])``. Its dual is ``min lam`` s.t. ``y . w = 1``, ``lam >= 0`` and, with
+    ``v = A^T y``, ``||v_i,t|| <= lam - v_i,n`` for a hard contact or ``||v_i,t|| +
+    |v_i,m| <= lam - v_i,n`` for a soft one (the dual of the intersection of two cones
+    is their sum: ``s_i`` splits the bound). ``y`` is a hyperplane normal and ``lam`` the
+    largest support of a contact's unit-normal-force cone along it. The dual is strictly
+    feasible (any large ``lam``), so its optimum equals the primal reach (no duality
+    gap), and it is the smaller problem for the solver: per direction 7 variables
+    ``(y, lam)`` and one equality, against ``3 n + 1`` and 6 for n hard contacts
+    (about 30 % less solver time with 4-6 contacts).
+    """
     import cvxpy as cp
 
     lay = _layout(model)
     n_l = sum(MODEL_COMPONENTS[m] for m in model)
-    G = cp.Parameter((6, n_l), name="G")
+    soft = np.array([m == SOFT for m in model], dtype=bool)
+    At = cp.Parameter((n_l, 6), name="At")
     W = cp.Parameter((6, n_dir), name="W")
-    mu = cp.Parameter(nonneg=True, name="mu")
-    gamma = cp.Parameter(nonneg=True, name="gamma")
-    F = cp.Variable((n_l, n_dir), name="F")
-    t = cp.Variable(n_dir, name="t")
-    cons = [G @ F == W @ cp.diag(t), cp.sum(F[lay["n"], :], axis=0) <= 1]
-    cons += _cone_constraints(cp, F, lay, mu, gamma)
-    prob = cp.Problem(cp.Maximize(cp.sum(t)), cons)
-    return {"problem": prob, "G": G, "W": W, "mu": mu, "gamma": gamma, "t": t, "F": F}
+    Y = cp.Variable((6, n_dir), name="Y")
+    lam = cp.Variable(n_dir, nonneg=True, name="lam")
+    V = At @ Y
+    # lam - v_n for every contact (rows) and direction (columns)
+    room = np.ones((len(model), 1)) @ cp.reshape(lam, (1, n_dir), order="F") - V[lay["n"], :]
+    cons = [cp.sum(cp.multiply(W, Y), axis=0) == 1]
+
+    def tangential(rows: np.ndarray) -> Any:
+        return cp.vstack([_flat(cp, V[lay["t1"][rows], :]), _flat(cp, V[lay["t2"][rows], :])])
+
+    hard = ~soft
+    if hard.any():  # ||v_t|| <= lam - v_n
+        cons.append(cp.SOC(_flat(cp, room[hard, :]), tangential(hard), axis=0))
+    if soft.any():  # ||v_t|| <= s,  |v_m| <= lam - v_n - s
+        S = cp.Variable((int(soft.sum()), n_dir), name="s")
+        tau = V[lay["tau"], :]
+        cons += [
+            cp.SOC(_flat(cp, S), tangential(soft), axis=0),
+            tau <= room[soft, :] - S,
+            -tau <= room[soft, :] - S,
+        ]
+    prob = cp.Problem(cp.Minimize(cp.sum(lam)), cons)
+    return {"problem": prob, "At": At, "W": W, "lam": lam}
 
 
 def _build_grip(model: tuple[str, ...], n_dir: int) -> dict[str, Any]:
@@ -534,9 +623,11 @@ def epsilon_soc(
     (or ``directions``, (D, 6), normalised). Same normalisation as the L1 epsilon
     (unit total normal force, torques / L), so ``epsilon_soc >= epsilon_l1`` (the
     pyramid is inscribed in the cone and a finite direction set over-estimates the
-    inscribed radius). Dimensionless. One cvxpy problem per contact layout holds all
-    directions (separable, so maximising ``sum t_d`` maximises every ``t_d``); it is
-    compiled once and re-solved with parameters ``G``, ``W``, ``mu``, ``torsion``.
+    inscribed radius). Dimensionless. The reaches are the optima of the conic dual
+    (see ``_build_epsilon_soc``: fewer variables, same value), solved with
+    :data:`SOLVER`. One cvxpy problem per contact layout holds all directions
+    (separable, so minimising ``sum lam_d`` minimises every ``lam_d``); it is compiled
+    once and re-solved with parameters ``A^T`` (``G_L``, ``mu`` and ``torsion``) and ``W``.
     """
     D = wrench_directions() if directions is None else np.asarray(directions, dtype=float)
     if D.ndim != 2 or D.shape[1] != 6 or not np.isfinite(D).all():
@@ -545,16 +636,20 @@ def epsilon_soc(
     if contacts.n == 0:
         return SocEpsilonResult(0.0, np.zeros(len(D)), D, "no contacts")
     Gl, _ = _local_problem_data(contacts, centre, characteristic_length)
+    lay = _layout(contacts.model)
+    scale = np.ones(contacts.n_l)  # local force components -> unit-cone coordinates
+    scale[lay["t1"]] = scale[lay["t2"]] = contacts.mu
+    # m_n (N m) is bounded by torsion f_n; G_L already divides its column by L
+    scale[lay["tau"]] = contacts.torsion
     entry = _cached(
         ("epsilon_soc", contacts.model, len(D)), lambda: _build_epsilon_soc(contacts.model, len(D))
     )
     with entry["lock"]:
-        entry["G"].value = Gl
+        entry["At"].value = (Gl * scale).T
         entry["W"].value = D.T
-        entry["mu"].value = contacts.mu
-        entry["gamma"].value = contacts.torsion / characteristic_length
         status = _solve(entry["problem"])
-        t = None if entry["t"].value is None else np.array(entry["t"].value)
+        lam = entry["lam"].value
+        t = None if lam is None else np.array(lam)
     if status not in ("optimal", "optimal_inaccurate") or t is None:
         return SocEpsilonResult(math.nan, np.full(len(D), math.nan), D, f"solver status {status}")
     t = np.maximum(t, 0.0)
@@ -607,7 +702,7 @@ def min_grip_force(
     Gl, _ = _local_problem_data(contacts, centre, characteristic_length)
     Wext = np.zeros((6, K))
     Wext[:3] = -Dg.T
-    gamma = contacts.torsion / characteristic_length
+    gamma = contacts.torsion  # |m_n| <= torsion f_n; G_L divides the moment by L
 
     def run(cols: np.ndarray) -> tuple[str, np.ndarray | None]:
         k = len(cols)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import math
 from types import SimpleNamespace
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.spatial import QhullError
 from scipy.spatial.transform import Rotation
 
 from handsim import quality as Q
@@ -304,6 +306,110 @@ def test_joggled_hull_matches_merged_hull():
         assert a.volume == pytest.approx(b.volume, rel=1e-8)
 
 
+def test_default_hull_matches_merged_hull_on_hard_and_soft_grasps():
+    rng = np.random.default_rng(11)
+    for model in ("hard", "soft"):
+        for n in (3, 4, 5):
+            W = Q.primitive_wrenches(random_grasp(rng, n, model=model), O, 0.05)
+            a, b = Q.hull_metrics(W), Q.hull_metrics(W, "Qt")
+            assert a.reason == b.reason
+            assert a.epsilon == pytest.approx(b.epsilon, rel=1e-9, abs=1e-12)
+            assert a.volume == pytest.approx(b.volume, rel=1e-9)
+
+
+def test_hull_falls_back_to_joggled_then_merged_and_never_raises(monkeypatch):
+    W = Q.primitive_wrenches(on_sphere(TETRA, mu=0.5), O, R0)
+    expected = Q.hull_metrics(W, "Qt")
+    real = Q.ConvexHull
+    calls = []
+
+    def failing_except(allowed):
+        def hull(points, qhull_options=None):
+            calls.append(qhull_options)
+            if qhull_options not in allowed:
+                raise QhullError("QH6271 qhull precision error (simulated)")
+            return real(points, qhull_options=qhull_options)
+
+        return hull
+
+    monkeypatch.setattr(Q, "ConvexHull", failing_except({"Qt"}))
+    res = Q.hull_metrics(W)
+    assert calls == ["Q0", "QJ", "Qt"]
+    assert res.reason == "ok"
+    assert res.epsilon == pytest.approx(expected.epsilon, rel=1e-12)
+    calls.clear()
+    monkeypatch.setattr(Q, "ConvexHull", failing_except(set()))
+    res = Q.hull_metrics(W)
+    assert calls == ["Q0", "QJ", "Qt"]
+    assert (res.epsilon, res.volume) == (0.0, 0.0)
+    assert res.reason.startswith("qhull failed: QH6271")
+
+
+def test_force_closure_does_not_depend_on_earlier_solves_or_threads():
+    """One HiGHS instance per thread is re-used: results must not remember earlier LPs."""
+    rng = np.random.default_rng(3)
+    grasps = [random_grasp(rng, n) for n in (2, 3, 4, 5, 6) for _ in range(4)]
+    first = [Q.force_closure(c, O, 0.05) for c in grasps]
+    assert any(r.force_closure for r in first) and not all(r.force_closure for r in first)
+    backwards = [Q.force_closure(c, O, 0.05) for c in reversed(grasps)][::-1]
+    with concurrent.futures.ThreadPoolExecutor(max_workers=3) as pool:
+        threaded = list(pool.map(lambda c: Q.force_closure(c, O, 0.05), grasps))
+    assert backwards == first  # dataclass equality: bit-identical margins
+    assert threaded == first
+
+
+@pytest.mark.parametrize(
+    "model, mu, torsion",
+    [("hard", 0.6, 0.0), ("hard", 0.0, 0.0), ("soft", 0.4, 0.003), ("soft", 0.0, 0.003)],
+)
+def test_epsilon_soc_reach_equals_the_primal_problem(model, mu, torsion):
+    """The dual solved by epsilon_soc gives the primal reach, direction by direction.
+
+    Oracle: ``max t  s.t.  G_L R f = t w, ||f_t|| <= mu f_n, |m_n| <= gamma f_n,
+    sum f_n <= 1``, one small cvxpy problem per direction, with the torsion bound
+    ``gamma = torsion`` on the local moment ``m_n`` (N m; G_L divides it by L).
+    """
+    import cvxpy as cp
+
+    from handsim.contacts import tangent_frames
+
+    rng = np.random.default_rng(7)
+    L = 0.05
+    for c in (fc_grasp(rng, 4, mu=max(mu, 0.6), model=model), random_grasp(rng, 3)):
+        c = c.replace(mu=mu, model=model, torsion=torsion)
+        res = Q.epsilon_soc(c, O, L)
+        G = Q.grasp_matrix(c, O, L) @ Q.local_rotation(c, tangent_frames(c.points, c.normals, O))
+        for k in range(0, len(res.directions), 5):
+            f = cp.Variable(c.n_l)
+            t = cp.Variable()
+            cons = [G @ f == t * res.directions[k]]
+            row, normal = 0, []
+            for m in c.model:
+                cons.append(cp.norm(f[row + 1 : row + 3]) <= mu * f[row])
+                normal.append(f[row])
+                if m == "soft":
+                    cons.append(cp.abs(f[row + 3]) <= torsion * f[row])
+                    row += 1
+                row += 3
+            cons.append(sum(normal) <= 1)
+            cp.Problem(cp.Maximize(t), cons).solve(solver="CLARABEL")
+            assert res.reach[k] == pytest.approx(max(float(t.value), 0.0), abs=1e-6)
+
+
+def test_soft_torsion_reach_matches_the_l1_convention():
+    """Two antipodal soft contacts resist a pure moment about their axis with
+    torsion / L per unit total normal force, in the exact-cone problem as in the L1
+    primitive wrenches (moment ``torsion n_i / L``)."""
+    L, torsion = 0.05, 0.002
+    c = on_sphere(ANTIPODAL, mu=0.6, model="soft", torsion=torsion)
+    axis = c.points[0] / np.linalg.norm(c.points[0])
+    w = np.r_[np.zeros(3), axis]
+    res = Q.epsilon_soc(c, O, L, directions=w[None, :])
+    assert res.reach[0] == pytest.approx(torsion / L, rel=1e-4)
+    W = Q.primitive_wrenches(c, O, L)
+    assert float(np.max(W @ w)) == pytest.approx(torsion / L, rel=1e-9)
+
+
 def test_cvxpy_problems_are_dpp_and_compiled_once():
     c = on_sphere(TETRA, mu=0.5)
     Q.epsilon_soc(c, O, R0)
@@ -470,7 +576,8 @@ def test_cli_quality_prints_metrics_json(tmp_path, capsys):
     assert main(["quality", str(f), "--model", "soft", "--mu", "0.5", "--mass-kg", "0.1"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["force_closure"] is True and out["model"] == "soft" and out["mu"] == 0.5
-    assert out["epsilon_l1"] > 0 and out["epsilon_soc"] >= out["epsilon_l1"]
+    # equal here (the torsion about the contact axis limits both); Clarabel tolerance
+    assert out["epsilon_l1"] > 0 and out["epsilon_soc"] >= out["epsilon_l1"] - 1e-6
     assert out["grip_force_n"]["+z"] == pytest.approx(0.1 * GRAVITY / (2 * 0.5), rel=0.01)
     assert out["characteristic_length_m"] == pytest.approx(R0)
     assert main(["quality", str(f)]) == 0

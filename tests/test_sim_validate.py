@@ -1,4 +1,5 @@
-"""Grasp validation: the disturb and lift protocols on a ball (primitive sphere).
+"""Grasp validation: the disturb and lift protocols on a ball (primitive sphere, and the
+catalogue tennis ball).
 
 The hand-built power grasp is :func:`handsim.sim.heuristic.power_grasp` of a 55 mm,
 58 g ball (YCB racquetball-sized). Physics runs are marked slow.
@@ -134,3 +135,21 @@ def test_lift_protocol_reports_each_phase(hand, grasp):
     assert set(r.displacement_mm) == {"lift", "hold", "shake"}
     # the hand rose 15 cm without the ball: the ball stayed on the table
     assert r.displacement_mm["lift"] == pytest.approx(150.0, abs=10.0)
+
+
+@pytest.mark.slow
+def test_power_grasp_of_the_catalogue_tennis_ball_passes_disturb_and_lift(hand):
+    """The YCB-like tennis ball (convex decomposition, real mass), not a primitive."""
+    from handsim.objects import load
+
+    ball = load("ycb:tennis ball")
+    g = power_grasp(hand, ball)
+    held = validate(hand, ball, g, protocol="disturb")
+    assert held.success, held.reason
+    assert max(held.displacement_mm.values()) < 50.0
+    lifted = validate(hand, ball, g, protocol="lift")
+    assert lifted.success, lifted.reason
+    assert max(lifted.displacement_mm.values()) < 20.0
+    # the same pose with the hand open drops it
+    open_hand = validate(hand, ball, dataclasses.replace(g, q=hand.pose("open")))
+    assert not open_hand.success
