@@ -81,3 +81,27 @@ def test_simulate_prints_a_table(grasps_file, capsys):
     assert main(["simulate", str(grasps_file), "--protocol", "disturb"]) == 0
     out = capsys.readouterr().out
     assert "max_disp_mm" in out and "1/1 grasps succeeded" in out
+
+
+def test_egl_renderer_draws_the_scene_or_falls_back(hand):
+    """--renderer egl: the EGL plugin (Mesa's software EGL works headless) draws the
+    same kind of frame TinyRenderer does; without the plugin it falls back to it."""
+    from handsim.sim.demo import FrameRecorder
+    from handsim.sim.execute import StepEvent
+    from handsim.sim.world import World
+
+    ball = Sphere(radius=0.0275, mass=0.058)
+    g = power_grasp(hand, ball)
+    colour = np.array(OBJECT_RGBA[:3]) * 255
+    images = {}
+    for renderer in ("tiny", "egl"):
+        recorder = FrameRecorder(size=(160, 120), renderer=renderer)
+        with World(on_connect=recorder.on_connect) as world:
+            sim_ball = world.add_object(ball, np.eye(4))
+            sim_hand = world.add_hand(hand, g.world_from_palm, g.q)
+            img = recorder.render(StepEvent("settle", 0, 1, world, sim_hand, sim_ball))
+        assert img.shape == (120, 160, 3) and img.var() > 100.0, renderer
+        blue = (img[..., 2] > img[..., 0] + 60) & (np.abs(img - colour).max(-1) < 120)
+        assert blue.sum() > 20, renderer
+        images[renderer] = (img, recorder._hardware)
+    assert images["tiny"][1] is False

@@ -65,11 +65,21 @@ class FrameRecorder:
         self._target: np.ndarray | None = None
         self._distance = 0.3
 
+    def on_connect(self, client: int) -> None:
+        """Load the EGL plugin into a new client (pass as ``World(on_connect=...)``):
+        EGL draws only the bodies created after it was loaded."""
+        if self.renderer == "egl":
+            self._egl_client = client
+            self._hardware = _load_egl(client)
+
     def _setup(self, ev: StepEvent) -> None:
         c = ev.world.client
         if self.renderer == "egl" and self._egl_client != c:
-            self._egl_client = c
-            self._hardware = _load_egl(c)
+            log.warning(
+                "EGL was not loaded when this world was created (World(on_connect=...)); "
+                "using TinyRenderer"
+            )
+            self._egl_client, self._hardware = c, False
         if self._target is None:
             bounds = object_bounds(ev.obj.obj)
             self._distance = max(0.25, 5.0 * float(np.max(bounds[1] - bounds[0])))
@@ -145,7 +155,14 @@ def run_demo(
     out.mkdir(parents=True, exist_ok=True)
     recorder = FrameRecorder(size=size, renderer=renderer)
     result = validate(
-        hand, obj, grasp, protocol=protocol, seed=seed, config=config, observer=recorder
+        hand,
+        obj,
+        grasp,
+        protocol=protocol,
+        seed=seed,
+        config=config,
+        observer=recorder,
+        on_connect=recorder.on_connect,
     )
     if not recorder.frames:
         raise HandsimError(f"nothing was simulated: {result.reason}")

@@ -125,6 +125,7 @@ def validate(
     config: SimConfig | None = None,
     basis=None,
     observer: Observer | None = None,
+    on_connect=None,
 ) -> SimResult:
     """Simulate ``grasp`` of ``obj`` and judge it (see the module docstring).
 
@@ -135,6 +136,7 @@ def validate(
     seed : drives the optional pose noise of ``config`` (none by default).
     basis : the SynergyBasis mapping ``grasp.z`` to joints (Santello's first k when None).
     observer : called after every step with a StepEvent (rendering).
+    on_connect : passed to :class:`World` (called with the client id before any body).
     """
     from handsim.errors import HandsimError
 
@@ -148,7 +150,7 @@ def validate(
         raise HandsimError(f"grasp.world_from_palm must be a finite (4, 4), got {planned.shape}")
     base = {"protocol": protocol, "seed": int(seed)}
     try:
-        with World(cfg, gravity=(protocol == "lift")) as world:
+        with World(cfg, gravity=(protocol == "lift"), on_connect=on_connect) as world:
             if protocol == "lift":
                 table = 0.0
                 world.add_table(table)

@@ -258,11 +258,19 @@ class World:
     ----------
     config : engine, actuation and protocol parameters (:class:`SimConfig`).
     gravity : start with gravity on (−z, ``config.gravity``) or off.
+    on_connect : called with the client id right after connecting, before any body
+        exists (the EGL renderer plugin only draws bodies created after it loads).
     """
 
-    def __init__(self, config: SimConfig | None = None, gravity: bool = False):
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        gravity: bool = False,
+        on_connect: Callable[[int], None] | None = None,
+    ):
         self.config = config or SimConfig()
         self._gravity_on = bool(gravity)
+        self._on_connect = on_connect
         self.client = -1
         self.hands: list[SimHand] = []
         self.objects: list[SimObject] = []
@@ -275,6 +283,8 @@ class World:
         if self.client < 0:
             raise SimulationError("could not connect to PyBullet in DIRECT mode")
         self._apply_engine_parameters()
+        if self._on_connect is not None:
+            self._on_connect(self.client)  # before any body: e.g. load a renderer plugin
         return self
 
     def __exit__(self, *exc) -> None:
