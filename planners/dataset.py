@@ -347,7 +347,9 @@ def build(
             if validate:
                 from handsim.sim.validate import validate as sim_validate
 
-                res = sim_validate(hand, obj, g, protocol="disturb", seed=0)
+                res = getattr(g, "sim", None)  # a planner's own physics check (disturb)
+                if res is None or res.protocol != "disturb":
+                    res = sim_validate(hand, obj, g, protocol="disturb", seed=0)
                 src["validated"] = {
                     "protocol": "disturb",
                     "success": bool(res.success),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -119,3 +120,36 @@ def test_cli_build_and_train(tmp_path, capsys):
                  "--trees", "5", "--samples", "100"]) == 0  # fmt: skip
     model = EnergyModel.load(tmp_path / "m.npz")
     assert model.metadata["n_grasps"] == len(records)
+
+
+def test_build_reuses_a_planners_physics_verdict(monkeypatch):
+    """--validate with a planner that ran its own physics check simulates nothing twice."""
+    import handsim.sim.validate as sim_validate
+    from planners import base
+    from planners.dataset import build
+
+    contacts = Contacts(
+        points=[[0.03, 0, 0], [-0.03, 0, 0]],
+        normals=[[-1, 0, 0], [1, 0, 0]],
+        links=("thumb_4_link", "index_dip_link"),
+        keypoints=("thumb_tip", "index_tip"),
+    )
+
+    def verdict(ok):
+        return sim_validate.SimResult(success=ok, status="ok", reason="", protocol="disturb")
+
+    class Checked(base.PlannerBase):
+        def __init__(self):
+            pass
+
+        def plan(self, hand, obj, n_grasps, seed):
+            g = Grasp(world_from_palm=np.eye(4), q=np.zeros(15), contacts=contacts)
+            return [dataclasses.replace(g, sim=verdict(ok)) for ok in (True, False)]
+
+    def no_simulation(*a, **k):
+        raise AssertionError("validate called although the grasp carries a verdict")
+
+    monkeypatch.setattr(sim_validate, "validate", no_simulation)
+    monkeypatch.setattr(base, "get", lambda name, **params: Checked())
+    records = build(None, ["primitive:sphere:0.03"], validate=True, n_per_object=2)
+    assert len(records) == 1 and records[0].source["validated"]["success"] is True
