@@ -593,7 +593,14 @@ class _Kinematics:
         rot = poses[self.joint_link, :3, :3]
         w = np.einsum("jab,jb->ja", rot, self.axis)  # (J, 3)
         o = poses[self.joint_link, :3, 3]
-        j20 = np.cross(w[None], points[:, None, :] - o[None]) * self.moved_by[links][..., None]
+        d = points[:, None, :] - o[None]  # (n, J, 3)
+        # w × d written out (np.cross's axis handling costs more than the arithmetic
+        # for these small arrays; the same products and differences).
+        j20 = np.empty(d.shape)
+        j20[..., 0] = w[:, 1] * d[..., 2] - w[:, 2] * d[..., 1]
+        j20[..., 1] = w[:, 2] * d[..., 0] - w[:, 0] * d[..., 2]
+        j20[..., 2] = w[:, 0] * d[..., 1] - w[:, 1] * d[..., 0]
+        j20 *= self.moved_by[links][..., None]
         return np.einsum("nja,jk->nak", j20, hand.coupling)
 
 
@@ -804,37 +811,80 @@ class EnergyPlanner(PlannerBase):
         parts = np.arange(len(PARTS))
         fcost = self._feat_cost.astype(np.float32)
         nrm32 = np.asarray(nrm, np.float32)
+        # Cosines between the inward normals of every pair of samples ((−a)·(−b) = a·b),
+        # read per alignment instead of gathering normals and contracting each time.
+        cos_samples = np.einsum("ai,bi->ab", nrm32, nrm32)
+        # Rotations about the up axis act on x and y only: cos ψ, sin ψ, −sin ψ (R,).
+        c_r, s_r, ms_r = rz[:, 0, 0, None], rz[:, 1, 0, None], rz[:, 0, 1, None]
+        lo_x, lo_y, lo_z = (float(c) for c in lo)
+        nx, ny, nz = (int(c) for c in shape)
         out: list[_Candidate] = []
         n_sub = min(self.n_poses_per_anchor, len(kp_canon))
+        n_rot = self.n_rotations
         for p, s in anchors:
             sub = np.sort(rng.choice(len(kp_canon), size=n_sub, replace=False))
             rel = (kp_canon[sub] - kp_canon[sub, p : p + 1, :]).astype(np.float32)  # (n, 7, 3)
-            x = pts[s].astype(np.float32) + np.einsum("rij,npj->nrpi", rz, rel)  # (n, R, 7, 3)
-            v = np.floor((x - lo) / self.voxel).astype(int)
-            inside = np.all((v >= 0) & (v < shape), axis=-1)
-            v = np.clip(v, 0, shape - 1)
-            flat = np.ravel_multi_index(np.moveaxis(v, -1, 0), shape)  # (N, R, 7)
+            anchor = pts[s].astype(np.float32)
+            x = np.empty((n_sub, n_rot, len(PARTS), 3), np.float32)  # (n, R, 7, 3)
+            rx, ry = rel[:, None, :, 0], rel[:, None, :, 1]
+            x[..., 0] = c_r * rx + ms_r * ry
+            x[..., 1] = s_r * rx + c_r * ry
+            x[..., 2] = rel[:, None, :, 2]
+            x += anchor
+            # Voxel of every aligned part; the up component does not depend on ψ.
+            vx = np.floor((x[..., 0].astype(float) - lo_x) / self.voxel).astype(np.int64)
+            vy = np.floor((x[..., 1].astype(float) - lo_y) / self.voxel).astype(np.int64)
+            vz = np.floor((x[:, 0, :, 2].astype(float) - lo_z) / self.voxel).astype(np.int64)
+            inside = ((vx >= 0) & (vx < nx)) & ((vy >= 0) & (vy < ny))
+            inside &= ((vz >= 0) & (vz < nz))[:, None, :]
+            flat = (
+                np.clip(vx, 0, nx - 1) * (ny * nz)
+                + np.clip(vy, 0, ny - 1) * nz
+                + np.clip(vz, 0, nz - 1)[:, None, :]
+            )  # (n, R, 7)
             samp = np.where(inside, arg[parts, flat], -1)
             samp[..., p] = s
             has = samp >= 0
-            c_ass = np.where(has, self.w_feat * fcost[parts, np.maximum(samp, 0)], np.inf)
-            n_in = -nrm32[np.maximum(samp, 0)]  # (n, R, 7, 3)
-            cos_ab = np.einsum("nrai,nrbi->nrab", n_in[..., ga, :], n_in[..., gb, :])
+            samp0 = np.maximum(samp, 0)
+            c_ass = np.where(has, self.w_feat * fcost[parts, samp0], np.inf)
+            cos_ab = cos_samples[samp0[..., ga, None], samp0[..., None, gb]]  # (n, R, 4, 3)
             assigned = np.zeros(samp.shape, dtype=bool)
             assigned[..., p] = True
             delta = c_ass - u_cost
+            # Greedy assignment over the alignments still assigning: an alignment
+            # whose best addition does not lower the energy keeps its assignment in
+            # every later round, so it leaves the working set.
+            n_all = n_sub * n_rot
+            asg_all = assigned.reshape(n_all, len(PARTS))
+            act = np.arange(n_all)
+            d_act = delta.reshape(n_all, len(PARTS))
+            c_act = cos_ab.reshape(n_all, len(ga), len(gb))
+            blocked = ~has.reshape(n_all, len(PARTS))
+            asg = asg_all
             for _ in range(len(PARTS) - 1):
-                m = delta.copy()
-                m[..., ga] += self.w_stab * (cos_ab * assigned[..., None, gb]).sum(-1)
-                m[..., gb] += self.w_stab * (cos_ab * assigned[..., ga, None]).sum(-2)
-                m = np.where(assigned | ~has, np.inf, m)
+                m = d_act.copy()
+                # E_stab increments: Σ_b cos(a, b) over the assigned b of the other
+                # group, and Σ_a cos(a, b) over the assigned a; the sums written out
+                # in order (numpy's reduction over these 3- and 4-long axes costs
+                # several times the arithmetic, for the same result).
+                af = asg.astype(np.float32)
+                to_a = c_act[:, :, 0] * af[:, None, gb[0]]
+                for k in range(1, len(gb)):
+                    to_a = to_a + c_act[:, :, k] * af[:, None, gb[k]]
+                to_b = c_act[:, 0, :] * af[:, ga[0], None]
+                for k in range(1, len(ga)):
+                    to_b = to_b + c_act[:, k, :] * af[:, ga[k], None]
+                m[:, ga] += self.w_stab * to_a
+                m[:, gb] += self.w_stab * to_b
+                m = np.where(asg | blocked, np.inf, m)
                 j = np.argmin(m, axis=-1)
-                do = np.take_along_axis(m, j[..., None], -1)[..., 0] < 0
+                do = m[np.arange(len(m)), j] < 0
                 if not do.any():
                     break
-                sel = np.zeros_like(assigned)
-                np.put_along_axis(sel, j[..., None], True, -1)
-                assigned |= sel & do[..., None]
+                act, j = act[do], j[do]
+                asg_all[act, j] = True
+                d_act, c_act, blocked = d_act[do], c_act[do], blocked[do]
+                asg = asg_all[act]
             stab = (cos_ab * assigned[..., ga, None] * assigned[..., None, gb]).sum((-1, -2))
             depth = np.maximum(0.0, -sd[flat] - self.contact_tol)
             bound = (
@@ -874,7 +924,16 @@ class EnergyPlanner(PlannerBase):
         a_idx = np.flatnonzero(assigned)
         lower, upper = hand.lower, hand.upper
 
-        def residuals(q, t, with_jac):
+        n_var = nj + 6
+        eye3 = np.eye(3)
+        sym_rows = np.arange(len(sym))
+        # The prior rows of the Jacobian do not depend on θ: built once per solve.
+        jp = np.zeros((nj, n_var))
+        jp[:, :nj] = np.diag(sw_p / sig)
+
+        def evaluate(q, t):
+            """Residuals at (q, t) and what their Jacobian needs (one forward pass and
+            one signed-distance query of the sphere centres)."""
             poses = hand.link_poses(q, t)
             kp = poses[kin.keypoint_links, :3, 3]
             r_d = (sw_d * (kp[a_idx] - targets[a_idx])).reshape(-1)
@@ -882,53 +941,58 @@ class EnergyPlanner(PlannerBase):
             dsym = q[sym[:, 0]] - q[sym[:, 1]]
             r_s = sw_p * (np.abs(dsym) - prior.sym_mu) / prior.sym_sigma
             centres = sphere_centres(hand, poses)
-            offs, sd = surface_offsets(obj, centres)
+            sd = obj.signed_distance(centres)
             gap = sd - sset.radius
             pen = np.flatnonzero(gap < 0)
             r_c = sw_c * (-gap[pen])
-            r = np.r_[r_d, r_p, r_s, r_c]
-            if not with_jac:
-                return r, None
-            n_var = nj + 6
+            r = np.concatenate([r_d, r_p, r_s, r_c])
+            return r, (t, poses, kp, dsym, centres, pen)
+
+        def jacobian(state):
+            t, poses, kp, dsym, centres, pen = state
             jd = np.zeros((len(a_idx), 3, n_var))
             if len(a_idx):
                 jk = kin.jacobian(hand, poses, kin.keypoint_links[a_idx], kp[a_idx])
                 jd[:, :, :nj] = jk
                 jd[:, :, nj : nj + 3] = -skew(kp[a_idx] - t[:3, 3])
-                jd[:, :, nj + 3 :] = np.eye(3)
+                jd[:, :, nj + 3 :] = eye3
             jd = sw_d * jd.reshape(-1, n_var)
-            jp = np.zeros((nj, n_var))
-            jp[:, :nj] = np.diag(sw_p / sig)
             js = np.zeros((len(sym), n_var))
             sgn = np.sign(dsym)
-            js[np.arange(len(sym)), sym[:, 0]] = sw_p * sgn / prior.sym_sigma
-            js[np.arange(len(sym)), sym[:, 1]] -= sw_p * sgn / prior.sym_sigma
+            js[sym_rows, sym[:, 0]] = sw_p * sgn / prior.sym_sigma
+            js[sym_rows, sym[:, 1]] -= sw_p * sgn / prior.sym_sigma
             jc = np.zeros((len(pen), n_var))
             if len(pen):
-                nrm = -offs[pen] / np.where(np.abs(sd[pen]) > 1e-12, sd[pen], 1e-12)[:, None]
+                # Surface normals only where a sphere penetrates (the other rows of
+                # surface_offsets would be discarded).
+                offs, sd = surface_offsets(obj, centres[pen])
+                nrm = -offs / np.where(np.abs(sd) > 1e-12, sd, 1e-12)[:, None]
                 jl = kin.jacobian(hand, poses, sset.link[pen], centres[pen])
                 jfull = np.zeros((len(pen), 3, n_var))
                 jfull[:, :, :nj] = jl
                 jfull[:, :, nj : nj + 3] = -skew(centres[pen] - t[:3, 3])
-                jfull[:, :, nj + 3 :] = np.eye(3)
+                jfull[:, :, nj + 3 :] = eye3
                 jc = -sw_c * np.einsum("ni,niv->nv", nrm, jfull)
-            return r, np.vstack([jd, jp, js, jc])
+            return np.vstack([jd, jp, js, jc])
 
+        tiny = 1e-9 * np.eye(n_var)
         q, t = q0.copy(), t0.copy()
-        r, jac = residuals(q, t, True)
+        r, state = evaluate(q, t)
+        jac = jacobian(state)
         e = float(r @ r)
         lam = 1e-3
         for _ in range(self.solve_iters):
             h = jac.T @ jac
             g = jac.T @ r
+            damp = np.diag(np.diag(h)) + tiny
             improved = False
             for _ in range(6):
-                step = -np.linalg.solve(h + lam * (np.diag(np.diag(h)) + 1e-9 * np.eye(len(g))), g)
+                step = -np.linalg.solve(h + lam * damp, g)
                 q_new = np.clip(q + step[:nj], lower, upper)
                 t_new = t.copy()
                 t_new[:3, :3] = Rotation.from_rotvec(step[nj : nj + 3]).as_matrix() @ t[:3, :3]
                 t_new[:3, 3] = t[:3, 3] + step[nj + 3 :]
-                r_new, _ = residuals(q_new, t_new, False)
+                r_new, state_new = evaluate(q_new, t_new)
                 e_new = float(r_new @ r_new)
                 if e_new < e:
                     improved = True
@@ -939,8 +1003,9 @@ class EnergyPlanner(PlannerBase):
             rel = (e - e_new) / max(e, 1e-12)
             q, t = q_new, t_new
             lam = max(lam / 10, 1e-7)
-            r, jac = residuals(q, t, True)
-            e = float(r @ r)
+            # The accepted trial point was just evaluated: reuse it.
+            r, e = r_new, e_new
+            jac = jacobian(state_new)
             if rel < 1e-4:
                 break
         return q, t, e

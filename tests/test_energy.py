@@ -1,10 +1,12 @@
-"""Energy planner (seed 004): energy terms on known cases, forest, prior, model I/O."""
+"""Energy planner (seed 004): energy terms on known cases, forest, prior, model I/O,
+the planner's Jacobians and greedy alignment bounds."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from handsim.errors import HandsimError
 from planners import energy
@@ -266,3 +268,98 @@ def test_planner_parameters_are_stored_and_validated():
         energy.EnergyPlanner(n_rotations=0)._validate()
     with pytest.raises(HandsimError, match="w_feat"):
         energy.EnergyPlanner(w_feat=-1.0)._validate()
+
+
+# ---------------------------------------------------------------------- planner internals
+def test_point_jacobians_match_finite_differences(hand):
+    kin = energy._kinematics(hand)
+    q = 0.5 * (hand.lower + hand.upper) + 0.1 * (hand.upper - hand.lower)
+    t = np.eye(4)
+    t[:3, :3] = energy.rot_z(0.7) @ Rotation.from_rotvec([0.3, -0.2, 0.1]).as_matrix()
+    t[:3, 3] = [0.01, -0.02, 0.05]
+    poses = hand.link_poses(q, t)
+    kp = poses[kin.keypoint_links, :3, 3]
+    jac = kin.jacobian(hand, poses, kin.keypoint_links, kp)  # (7, 3, 15)
+    h = 1e-6
+    fd = np.zeros_like(jac)
+    for k in range(hand.n_dof):
+        dq = np.zeros(hand.n_dof)
+        dq[k] = h
+        plus, _ = hand.keypoints(q + dq, t)
+        minus, _ = hand.keypoints(q - dq, t)
+        fd[:, :, k] = (plus - minus) / (2 * h)
+    np.testing.assert_allclose(jac, fd, atol=1e-7)
+    # and the hand's own (independently written) keypoint Jacobians
+    np.testing.assert_allclose(jac, hand.keypoint_jacobians(q, t), atol=1e-12)
+
+
+def _greedy_bound_case(seed: int):
+    """A small synthetic alignment problem: samples on a sphere, random costs and a
+    random prior sample set; signed distances all positive (no penetration term)."""
+    rng = np.random.default_rng(seed)
+    n_pts = 60
+    nrm = rng.normal(size=(n_pts, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    pts = 0.04 * nrm
+    cost = rng.uniform(0.0, 2.5, size=(len(PARTS), n_pts))
+    unassigned = rng.uniform(0.1, 0.4, size=len(PARTS))
+    u_cost = energy.feature_cost(unassigned)
+    cand = [np.flatnonzero(cost[p] < u_cost[p])[:12] for p in range(len(PARTS))]
+    kp_canon = rng.normal(scale=0.03, size=(50, len(PARTS), 3))
+    e_pose = rng.uniform(0.0, 5.0, size=50)
+    return pts, nrm, cost, unassigned, cand, kp_canon, e_pose
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_greedy_bounds_are_their_assignments_energy_and_greedy_stops(seed):
+    """Every alignment's bound is w_feat E_feat + w_stab E_stab (from the inward
+    normals) + w_pose E_pose of its assignment, and no unassigned part whose aligned
+    voxel holds a candidate would lower it (the greedy stopping rule)."""
+    pts, nrm, cost, unassigned, cand, kp_canon, e_pose = _greedy_bound_case(seed)
+    planner = energy.EnergyPlanner(
+        n_rotations=6, n_anchors=5, n_poses_per_anchor=20, n_refine=40, reach=0.01
+    )
+
+    class Outside:  # the grids' penetration lookup: everything is outside
+        @staticmethod
+        def signed_distance(p):
+            return np.ones(len(p))
+
+    grids = planner._grids(Outside, pts, cost, cand)
+    lo, shape, _, arg, _ = grids
+    planner._feat_cost = cost
+    cands, n_anchor = planner._align(
+        np.random.default_rng(seed), kp_canon, e_pose, grids, pts, nrm, cand, unassigned
+    )
+    assert n_anchor == 5 and len(cands) > 0
+    assert [c.bound for c in cands] == sorted(c.bound for c in cands)
+    wf, ws = planner.w_feat, planner.w_stab
+    u = wf * energy.feature_cost(unassigned)
+    ga = [PARTS.index(p) for p in energy.GROUP_FINGERS]
+    gb = [PARTS.index(p) for p in energy.GROUP_OPPOSED]
+
+    def energy_of(assigned, sample):
+        e = sum(wf * cost[p, sample[p]] if assigned[p] else u[p] for p in range(len(PARTS)))
+        e += ws * sum(
+            float(nrm[sample[a]] @ nrm[sample[b]])
+            for a in ga
+            for b in gb
+            if assigned[a] and assigned[b]
+        )
+        return e
+
+    for c in cands:
+        assert c.assigned[c.part] and c.sample[c.part] >= 0
+        assert np.all((c.sample >= 0) == c.assigned)
+        e = energy_of(c.assigned, c.sample)
+        assert c.bound == pytest.approx(e + planner.w_pose * e_pose[c.pose], abs=1e-3)
+        for p in np.flatnonzero(~c.assigned):
+            v = np.floor((c.targets[p] - lo) / planner.voxel).astype(int)
+            if np.any(v < 0) or np.any(v >= shape):
+                continue
+            s = arg[p, np.ravel_multi_index(v, shape)]
+            if s < 0:
+                continue
+            a2, s2 = c.assigned.copy(), c.sample.copy()
+            a2[p], s2[p] = True, s
+            assert energy_of(a2, s2) >= e - 1e-3
