@@ -33,17 +33,21 @@ class BulletHand:
 
 
 @contextlib.contextmanager
-def _quiet_stdout(enabled: bool = True) -> Iterator[None]:
+def quiet_stdout(enabled: bool = True) -> Iterator[None]:
     """Silence the C-level standard output (file descriptor 1) inside the block.
 
-    PyBullet's URDF_MERGE_FIXED_LINKS prints one "processing"/"merge" line per link
-    with printf; this keeps them out of the CLI's tables and the logs.
+    PyBullet's C code prints with printf: V-HACD its progress, URDF_MERGE_FIXED_LINKS
+    one "processing"/"merge" line per link. This keeps them out of the CLI's tables.
     """
     if not enabled:
         yield
         return
     sys.stdout.flush()
-    saved = os.dup(1)
+    try:
+        saved = os.dup(1)
+    except OSError:  # no file descriptor 1 (embedded interpreters)
+        yield
+        return
     try:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 1)
@@ -75,7 +79,7 @@ def load_hand_body(
         flags |= p.URDF_MERGE_FIXED_LINKS
     if self_collision:
         flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-    with _quiet_stdout(merge_fixed_links):
+    with quiet_stdout(merge_fixed_links):
         body = p.loadURDF(
             str(hand.urdf_path),
             basePosition=t[:3, 3].tolist(),

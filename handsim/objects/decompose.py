@@ -10,13 +10,12 @@ under :func:`cache_root` ``/decompositions`` (``$HANDSIM_CACHE_DIR``, else
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import itertools
 import logging
 import os
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -117,36 +116,19 @@ def cell_hulls(mesh: trimesh.Trimesh, cells: Sequence[trimesh.Trimesh]) -> list[
 
 
 # ----------------------------------------------------------------- V-HACD
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence C-level stdout (V-HACD prints its progress there)."""
-    try:
-        fd = os.dup(1)
-    except OSError:
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            try:
-                yield
-            finally:
-                os.dup2(fd, 1)
-    finally:
-        os.close(fd)
-
-
 def vhacd(
     mesh: trimesh.Trimesh, params: dict[str, float | int] | None = None
 ) -> list[trimesh.Trimesh]:
     """Convex parts of ``mesh`` by PyBullet's V-HACD (deterministic)."""
     import pybullet as p
 
+    from handsim.bullet import quiet_stdout
+
     params = dict(VHACD_PARAMS if params is None else params)
     with tempfile.TemporaryDirectory(prefix="handsim_vhacd_") as tmp:
         src, dst, logf = (str(Path(tmp) / n) for n in ("in.obj", "out.obj", "log.txt"))
         mesh.export(src)
-        with _quiet_stdout():
+        with quiet_stdout():
             p.vhacd(src, dst, logf, **params)
         if not Path(dst).is_file():
             raise AssetError("V-HACD produced no output")
