@@ -77,9 +77,9 @@ seeds = [0, 1, 2, 3, 4, 5]
 protocol = "none"
 [[planners]]
 name = "{TOY}"
-params = {{ sleep_s = 0.5, raise_seeds = [2], empty_seeds = [3] }}
+params = {{ sleep_s = 1.0, raise_seeds = [2], empty_seeds = [3] }}
 """
-    )
+    )  # 1 s trials: the Ctrl-C must land while trials remain, even on a loaded machine
     n_trials = 12
     out = tmp_path / "interrupted"
     trials = out / "trials.csv"
