@@ -41,10 +41,18 @@ def env_with_helpers() -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=os.pathsep.join(paths))
 
 
+def _default_sigint() -> None:
+    # A run started in the background by a non-interactive shell (`pytest &`, as CI
+    # scripts may do) inherits SIGINT ignored, and the bench would never see the
+    # test's Ctrl-C; a user at a terminal has the default disposition.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def bench(*args: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "handsim", "bench", *args, "--quiet"],
         env=env_with_helpers(),
+        preexec_fn=_default_sigint,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -77,9 +85,9 @@ seeds = [0, 1, 2, 3, 4, 5]
 protocol = "none"
 [[planners]]
 name = "{TOY}"
-params = {{ sleep_s = 1.0, raise_seeds = [2], empty_seeds = [3] }}
+params = {{ sleep_s = 0.5, raise_seeds = [2], empty_seeds = [3] }}
 """
-    )  # 1 s trials: the Ctrl-C must land while trials remain, even on a loaded machine
+    )
     n_trials = 12
     out = tmp_path / "interrupted"
     trials = out / "trials.csv"
