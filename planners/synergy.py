@@ -5,9 +5,9 @@ does (its §4.4), in three recorded stages:
 
 1. **Pre-grasp.** Candidate wrist poses are sampled around the object — palm facing a
    surface sample at a stand-off, across the smallest dimension for prolate and
-   oblate objects (seed 003), and uniformly random rotations on SO(3) — with the hand
-   pre-shaped open through the synergies. Each is scored with GraspIt!'s contact
-   energy
+   oblate objects (seed 003), wrapped around the longest axis for round ones, and
+   uniformly random rotations on SO(3) — with the hand pre-shaped open through the
+   synergies. Each is scored with GraspIt!'s contact energy
        Q0 = Σ_i ( (‖d_i‖ / d_0)^α + 1 − n̂_iᵀ d_i / ‖d_i‖ )
    over the fingertip pads and the two palm keypoints (d_i from keypoint i to its
    closest object point, n̂_i the outward pad normal, d_0 = 1 cm). The best
@@ -158,7 +158,7 @@ class SynergyPlanner(ClosingPlanner):
         axes, extents = object_frame(obj)
         kind = shape_class(extents)
         n = self.n_candidates
-        n_axis = n // 3 if kind != "round" else 0
+        n_axis = n // 3
         n_random = n // 4
         n_surface = n - n_axis - n_random
         poses = []
@@ -168,7 +168,7 @@ class SynergyPlanner(ClosingPlanner):
             poses.append((p, nn, hint))
         for _ in range(n_axis):
             theta = rng.uniform(0, 2 * np.pi)
-            if kind == "prolate":
+            if kind != "oblate":  # prolate or round: wrap around the longest axis
                 u = np.cos(theta) * axes[:, 1] + np.sin(theta) * axes[:, 2]
                 hint = axes[:, 0] * rng.choice([-1.0, 1.0])  # knuckles along the long axis
                 centre = axes[:, 0] * rng.uniform(-0.3, 0.3) * extents[0]

@@ -149,3 +149,17 @@ def test_adaptive_closing_freezes_touching_links(hand, can, can_grasps):
     assert np.linalg.norm(result.q - result.q_ref) > 0.05
     touching = [li for li, c in result.link_clearance.items() if c <= settings.contact_tol]
     assert len(touching) >= 3
+
+
+def test_round_objects_get_wrap_candidates_around_their_long_axis(hand, can):
+    # The can (101 x 66 x 66 mm) is "round" (not 1.6x longer than wide); a third of
+    # its candidates must still face the side with the knuckle line along the axis.
+    planner = SynergyPlanner()
+    planner._basis = load_basis(planner.basis, planner.k)
+    z_open = planner._basis.to_synergy(hand.pose("open"))
+    poses, kind = planner._candidates(hand, can, np.random.default_rng(0), z_open)
+    assert kind == "round"
+    axis = np.array([0.0, 0.0, 1.0])  # trimesh's cylinder axis
+    palm_normal, knuckles = poses[:, :3, 2], poses[:, :3, 0]
+    wraps = (np.abs(palm_normal @ axis) < 1e-6) & (np.abs(np.abs(knuckles @ axis) - 1) < 1e-6)
+    assert wraps.sum() >= planner.n_candidates // 3
