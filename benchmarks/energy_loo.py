@@ -1,14 +1,35 @@
 """Leave-one-out evaluation of the energy planner (seed 004, Fig. 7).
 
 For each object of an annotated-grasp dataset: train on the grasps of all other
-objects, plan the held-out object, and measure the distances between the 7 key points
-of the predicted grasp and those of the reference grasps of that object (the
-dataset's first grasp of the object, and the nearest one). Writes
+objects, plan the held-out object (one grasp), and measure the distances between the
+7 key points of the predicted grasp and those of the object's reference grasps (the
+dataset's grasps of that object). Three errors, each (7,) distances in metres:
 
-* ``loo_curve.csv``: threshold_mm (0–25), fraction of key points within it
-  (reference = first grasp, and = nearest grasp);
-* ``loo_objects.csv``: per object, plan time, errors, contacts, force closure, ε;
-* ``loo_curve.png``: the Fig. 7-style curve.
+* ``first``: to the dataset's first grasp of the object;
+* ``nearest``: to the reference grasp with the smallest mean key-point distance;
+* ``nearest_symmetric``: as ``nearest``, but each reference may first be moved by a
+  rotational symmetry of the object (about its centre of mass), so that a prediction
+  that is a reference turned about a can's axis, or a box flipped end over end,
+  counts as that reference. Symmetries come from the mesh (:func:`detect_symmetry`):
+  continuous ones ("radial": every turn about an axis; "spherical": every rotation)
+  and discrete ones (half turns about the principal and bounding-box axes, quarter
+  turns about an axis with two equal extents, and their products). Only proper rotations: a mirrored
+  grasp would need the other hand.
+
+Writes
+
+* ``loo_curve.csv``: threshold_mm (0–25) and, per error above, the fraction of the key
+  points of all folds within it (``fraction_within_first``, ``_nearest``,
+  ``_nearest_symmetric``); a fold without a grasp counts all its 7 key points as
+  beyond every threshold;
+* ``loo_objects.csv``: per object, its symmetry, train and plan times, mean errors,
+  contacts, force closure, ε, the mean agreement of its references up to symmetry;
+* ``loo_reference_agreement.csv``: the same fractions for the references against one
+  another (each reference of an object with several against the nearest other one,
+  as is and up to symmetry): how consistent the references are, the score of a
+  planner that returned another grasp of the object from the same source
+  (``--references-only`` writes only this file);
+* ``loo_curve.png``: the Fig. 7-style curves.
 
     python benchmarks/energy_loo.py planners/data/energy_default_grasps.jsonl \\
         --out loo_out --max-folds 10 --trees 30
@@ -20,20 +41,292 @@ import argparse
 import csv
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import trimesh
+from scipy.optimize import minimize, minimize_scalar
+from scipy.spatial.transform import Rotation
 
 
-def keypoint_errors(hand, grasp_q, grasp_t, refs) -> tuple[np.ndarray, np.ndarray]:
-    """(7,) distances to the first reference and (7,) to the nearest (by mean)."""
+@dataclass(frozen=True)
+class SymmetrySettings:
+    """Tolerances of :func:`detect_symmetry` and :func:`symmetric_errors`."""
+
+    surface_tol: float = 1e-3  #: m: mapped surface samples must lie this close to the surface
+    n_samples: int = 400  #: surface samples tested per candidate rotation
+    #: degrees: turns about a claimed "radial" axis that must all map the mesh onto itself
+    radial_check_deg: tuple[float, ...] = (23.0, 97.0, 211.0)
+    n_spherical_checks: int = 4  #: random rotations a claimed "spherical" mesh must pass
+    n_angles: int = 360  #: angle grid of the radial minimisation (then refined)
+    n_spherical_starts: int = 256  #: random starting rotations of the spherical minimisation
+    max_group: int = 48  #: cap on the discrete group's size (the cube's has 24)
+    seed: int = 0
+
+
+SYMMETRY = SymmetrySettings()
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """Rotational symmetry of a mesh about its centre of mass.
+
+    kind : "spherical" (every rotation), "radial" (every turn about ``axis``, combined
+        with each of ``rotations``), "discrete" (``rotations`` only) or "none"
+        (the identity only).
+    centre : (3,) float, the centre of mass (m).
+    axis : (3,) float unit vector for "radial", else None.
+    rotations : (k, 3, 3) float, the discrete rotations, the identity first.
+    """
+
+    kind: str
+    centre: np.ndarray
+    axis: np.ndarray | None
+    rotations: np.ndarray
+
+    def describe(self) -> str:
+        if self.kind in ("spherical", "none"):
+            return self.kind
+        if self.kind == "radial":
+            return "radial" + ("+flip" if len(self.rotations) > 1 else "")
+        return f"discrete({len(self.rotations)})"
+
+
+def _turn(axis: np.ndarray, degrees: float) -> np.ndarray:
+    axis = np.asarray(axis, float)
+    return Rotation.from_rotvec(np.deg2rad(degrees) * axis / np.linalg.norm(axis)).as_matrix()
+
+
+def _perpendicular(axis: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to ``axis``."""
+    helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+    u = np.cross(axis, helper)
+    return u / np.linalg.norm(u)
+
+
+def _closure(generators: list[np.ndarray], max_size: int) -> np.ndarray:
+    """The group generated by ``generators`` (3×3 rotations), the identity first."""
+    group = [np.eye(3)]
+    frontier = [np.eye(3)]
+    while frontier and len(group) < max_size:
+        new = []
+        for a in frontier:
+            for g in generators:
+                r = g @ a
+                if all(np.abs(r - b).max() > 1e-6 for b in group):
+                    group.append(r)
+                    new.append(r)
+        frontier = new
+    return np.array(group[:max_size])
+
+
+def _candidate_frames(mesh) -> list[np.ndarray]:
+    """Orthonormal frames (rows = axes) whose axes may carry symmetries: the principal
+    axes of inertia and the axes of the oriented bounding box (the principal axes are
+    arbitrary when the inertia is isotropic, as for a cube)."""
+    frames = [np.asarray(mesh.principal_inertia_vectors, float)]
+    obb = np.asarray(mesh.bounding_box_oriented.primitive.transform, float)
+    frames.append(obb[:3, :3].T)
+    return frames
+
+
+def detect_symmetry(mesh, settings: SymmetrySettings = SYMMETRY) -> Symmetry:
+    """The rotational symmetry of a watertight mesh about its centre of mass.
+
+    trimesh's ``Trimesh.symmetry`` proposes a continuous symmetry from the principal
+    moments of inertia alone ("radial" when two are equal, "spherical" when all three
+    are), which a square prism or a cube also satisfies; so every claim is checked: a
+    rotation is accepted when ``n_samples`` surface samples mapped by it all lie
+    within ``surface_tol`` of the surface (exact distances). Without a confirmed
+    continuous symmetry the candidates are half turns about the axes of
+    :func:`_candidate_frames` and quarter turns about an axis whose two other extents
+    agree within ``2 surface_tol``; the accepted ones generate the returned group.
+    For a radial mesh, a half turn about an axis perpendicular to the symmetry axis is
+    tested (a can turned upside down).
+    """
+    from handsim.objects.queries import MeshQuery
+
+    if not mesh.is_watertight:
+        raise ValueError("detect_symmetry needs a watertight mesh")
+    centre = np.asarray(mesh.center_mass, float)
+    rng = np.random.default_rng(settings.seed)
+    pts, _ = trimesh.sample.sample_surface(mesh, settings.n_samples, seed=rng)
+    rel = np.asarray(pts, float) - centre
+    query = MeshQuery(mesh)
+
+    def maps_onto(rot: np.ndarray) -> bool:
+        d = query.query(centre + rel @ rot.T)[1]
+        return bool(np.abs(d).max() <= settings.surface_tol)
+
+    claim = mesh.symmetry
+    if claim == "spherical":
+        checks = Rotation.random(settings.n_spherical_checks, random_state=settings.seed)
+        if all(maps_onto(r) for r in checks.as_matrix()):
+            return Symmetry("spherical", centre, None, np.eye(3)[None])
+    if claim == "radial":
+        axis = np.asarray(mesh.symmetry_axis, float)
+        axis = axis / np.linalg.norm(axis)
+        if all(maps_onto(_turn(axis, a)) for a in settings.radial_check_deg):
+            flip = _turn(_perpendicular(axis), 180.0)
+            rots = [np.eye(3), flip] if maps_onto(flip) else [np.eye(3)]
+            return Symmetry("radial", centre, axis, np.array(rots))
+    generators: list[np.ndarray] = []
+
+    def add(rot: np.ndarray) -> None:
+        if all(np.abs(rot - g).max() > 1e-6 for g in generators) and maps_onto(rot):
+            generators.append(rot)
+
+    for frame in _candidate_frames(mesh):
+        proj = rel @ frame.T
+        ext = proj.max(axis=0) - proj.min(axis=0)
+        for i in range(3):
+            add(_turn(frame[i], 180.0))
+            j, k = (i + 1) % 3, (i + 2) % 3
+            if abs(ext[j] - ext[k]) <= 2 * settings.surface_tol:
+                add(_turn(frame[i], 90.0))
+    if not generators:
+        return Symmetry("none", centre, None, np.eye(3)[None])
+    return Symmetry("discrete", centre, None, _closure(generators, settings.max_group))
+
+
+def _best_image(
+    kp: np.ndarray, rel_ref: np.ndarray, centre: np.ndarray, rots: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """Smallest mean distance of ``kp`` to ``centre + rel_ref`` turned by one of
+    ``rots`` (k, 3, 3); returns it and the (7,) distances."""
+    images = centre + np.einsum("kij,pj->kpi", rots, rel_ref)
+    d = np.linalg.norm(images - kp, axis=2)
+    best = int(np.argmin(d.mean(axis=1)))
+    return float(d[best].mean()), d[best]
+
+
+def symmetric_errors(
+    kp: np.ndarray, kp_ref: np.ndarray, sym: Symmetry, settings: SymmetrySettings = SYMMETRY
+) -> np.ndarray:
+    """(7,) key-point distances (m) of ``kp`` to the nearest image of ``kp_ref`` under
+    the symmetry ``sym`` (both (7, 3), object frame), "nearest" by mean distance.
+
+    radial: an angle grid of ``n_angles`` about the axis for each discrete rotation,
+    refined by a bounded scalar search around the best grid angle; spherical: the
+    best of the Kabsch rotation (least squares) and ``n_spherical_starts`` random
+    rotations, refined by Nelder–Mead on the rotation vector.
+    """
+    kp = np.asarray(kp, float)
+    rel = np.asarray(kp_ref, float) - sym.centre
+    if kp.shape != rel.shape or kp.shape[-1] != 3:
+        raise ValueError(f"key points must be two (n, 3) arrays, got {kp.shape}, {rel.shape}")
+    if sym.kind in ("none", "discrete"):
+        return _best_image(kp, rel, sym.centre, sym.rotations)[1]
+    if sym.kind == "radial":
+        step = 2 * np.pi / settings.n_angles
+        turns = Rotation.from_rotvec(
+            np.arange(settings.n_angles)[:, None] * step * sym.axis
+        ).as_matrix()
+        best_mean, best_d = np.inf, None
+        for d_rot in sym.rotations:
+            rots = turns @ d_rot
+            images = sym.centre + np.einsum("kij,pj->kpi", rots, rel)
+            mean = np.linalg.norm(images - kp, axis=2).mean(axis=1)
+            a0 = int(np.argmin(mean)) * step
+
+            def cost(a, d_rot=d_rot):
+                r = Rotation.from_rotvec(a * sym.axis).as_matrix() @ d_rot
+                return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1).mean()
+
+            res = minimize_scalar(cost, bounds=(a0 - step, a0 + step), method="bounded")
+            a = res.x if res.fun < mean.min() else a0
+            r = Rotation.from_rotvec(a * sym.axis).as_matrix() @ d_rot
+            d = np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1)
+            if d.mean() < best_mean:
+                best_mean, best_d = d.mean(), d
+        return best_d
+    if sym.kind == "spherical":
+        kabsch, _ = Rotation.align_vectors(kp - sym.centre, rel)
+        starts = np.concatenate(
+            [
+                kabsch.as_matrix()[None],
+                Rotation.random(
+                    settings.n_spherical_starts, random_state=settings.seed
+                ).as_matrix(),
+            ]
+        )
+        images = sym.centre + np.einsum("kij,pj->kpi", starts, rel)
+        r0 = starts[int(np.argmin(np.linalg.norm(images - kp, axis=2).mean(axis=1)))]
+
+        def cost(v):
+            r = Rotation.from_rotvec(v).as_matrix() @ r0
+            return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1).mean()
+
+        res = minimize(cost, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-6})
+        v = res.x if res.fun < cost(np.zeros(3)) else np.zeros(3)
+        r = Rotation.from_rotvec(v).as_matrix() @ r0
+        return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1)
+    raise ValueError(f"unknown symmetry kind {sym.kind!r}")
+
+
+def keypoint_errors(
+    hand, grasp_q, grasp_t, refs, symmetry: Symmetry | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(7,) key-point distances (m) of a grasp (q, world_from_palm, object frame) to the
+    first reference, to the nearest (by mean) and to the nearest up to ``symmetry``
+    (= nearest when None)."""
     kp, _ = hand.keypoints(grasp_q, grasp_t)
-    errs = []
+    errs, sym_errs = [], []
     for r in refs:
         kr, _ = hand.keypoints(r.q, r.world_from_palm)
         errs.append(np.linalg.norm(kp - kr, axis=1))
-    errs = np.array(errs)
-    return errs[0], errs[int(np.argmin(errs.mean(axis=1)))]
+        sym_errs.append(errs[-1] if symmetry is None else symmetric_errors(kp, kr, symmetry))
+    errs, sym_errs = np.array(errs), np.array(sym_errs)
+    near = errs[int(np.argmin(errs.mean(axis=1)))]
+    near_sym = sym_errs[int(np.argmin(sym_errs.mean(axis=1)))]
+    return errs[0], near, near_sym
+
+
+def reference_agreement(hand, refs, symmetry: Symmetry) -> tuple[np.ndarray, np.ndarray]:
+    """How well an object's reference grasps agree with one another: for each
+    reference, the (7,) key-point distances (m) to the nearest *other* reference, as
+    is and up to ``symmetry``; two (n_refs, 7) arrays, (0, 7) for a single reference.
+
+    It is the score of a planner that returned, for each reference, the nearest other
+    grasp of the same object from the same source: how consistent the references are.
+    """
+    kps = [hand.keypoints(r.q, r.world_from_palm)[0] for r in refs]
+    near, near_sym = [], []
+    for i, a in enumerate(kps):
+        others = [b for j, b in enumerate(kps) if j != i]
+        if not others:
+            break
+        plain = np.array([np.linalg.norm(a - b, axis=1) for b in others])
+        sym = np.array([symmetric_errors(a, b, symmetry) for b in others])
+        near.append(plain[int(np.argmin(plain.mean(axis=1)))])
+        near_sym.append(sym[int(np.argmin(sym.mean(axis=1)))])
+    return np.array(near).reshape(-1, 7), np.array(near_sym).reshape(-1, 7)
+
+
+def write_curves(path: Path, thresholds: np.ndarray, curves: dict[str, np.ndarray]) -> dict:
+    """Write ``threshold_mm, fraction_within_<name>...`` rows; returns the fractions.
+
+    curves : name -> (n, 7) distances (m); inf (no grasp) counts as beyond every
+    threshold; an empty array gives NaN.
+    """
+    fractions = {
+        name: [float((e <= t * 1e-3).mean()) if e.size else float("nan") for t in thresholds]
+        for name, e in curves.items()
+    }
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["threshold_mm", *(f"fraction_within_{name}" for name in curves)])
+        for i, t in enumerate(thresholds):
+            w.writerow([int(t), *(round(fractions[name][i], 4) for name in curves)])
+    return fractions
+
+
+CURVE_LABELS = {
+    "first": "first reference",
+    "nearest": "nearest reference",
+    "nearest_symmetric": "nearest reference up to object symmetry",
+}
 
 
 def main(argv=None) -> int:
@@ -44,6 +337,11 @@ def main(argv=None) -> int:
     ap.add_argument("--trees", type=int, default=30)
     ap.add_argument("--samples", type=int, default=None, help="surface samples per shape")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--references-only",
+        action="store_true",
+        help="only write loo_reference_agreement.csv (no training or planning)",
+    )
     ap.add_argument(
         "--param",
         action="append",
@@ -70,16 +368,23 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     cache: dict = {}
     thresholds = np.arange(0, 26)
-    first_all, near_all, rows = [], [], []
+    first_all, near_all, sym_all, rows = [], [], [], []
+    agree, agree_sym = [], []
     for key in objects:
         train = [r for r in records if r.object_key != key]
         refs = [r for r in records if r.object_key == key]
+        obj = load_object(refs[0].object, refs[0].mesh)
+        symmetry = detect_symmetry(obj.mesh)
+        a, a_sym = reference_agreement(hand, refs, symmetry)
+        agree.append(a)
+        agree_sym.append(a_sym)
+        if args.references_only:
+            continue
         t0 = time.perf_counter()
         model = train_model(
             train, n_trees=args.trees, n_samples=args.samples, seed=args.seed, cache=cache
         )
         train_s = time.perf_counter() - t0
-        obj = load_object(refs[0].object, refs[0].mesh)
         planner = EnergyPlanner(model=model, **params)
         t0 = time.perf_counter()
         grasps = planner.plan(hand, obj, 1, seed=args.seed)
@@ -88,18 +393,21 @@ def main(argv=None) -> int:
             "object": key,
             "n_train_grasps": len(train),
             "n_reference_grasps": len(refs),
+            "symmetry": symmetry.describe(),
             "train_time_s": round(train_s, 2),
             "plan_time_s": round(plan_s, 2),
         }
         if grasps:
             g = grasps[0]
-            e_first, e_near = keypoint_errors(hand, g.q, g.world_from_palm, refs)
+            e_first, e_near, e_sym = keypoint_errors(hand, g.q, g.world_from_palm, refs, symmetry)
             first_all.append(e_first)
             near_all.append(e_near)
+            sym_all.append(e_sym)
             row |= {
                 "status": "ok",
-                "mean_error_first_mm": round(e_first.mean() * 1e3, 1),
-                "mean_error_nearest_mm": round(e_near.mean() * 1e3, 1),
+                "mean_error_first_mm": round(float(e_first.mean()) * 1e3, 1),
+                "mean_error_nearest_mm": round(float(e_near.mean()) * 1e3, 1),
+                "mean_error_nearest_symmetric_mm": round(float(e_sym.mean()) * 1e3, 1),
                 "n_contacts": g.contacts.n,
                 "force_closure": bool(g.metrics.force_closure),
                 "epsilon_l1": round(float(g.metrics.epsilon_l1 or 0.0), 4),
@@ -108,21 +416,26 @@ def main(argv=None) -> int:
             # no grasp: every key point counts as beyond every threshold
             first_all.append(np.full(7, np.inf))
             near_all.append(np.full(7, np.inf))
+            sym_all.append(np.full(7, np.inf))
             row |= {"status": "no_grasp", "reason": planner.reason_}
+        if len(refs) > 1:
+            row["reference_agreement_symmetric_mm"] = round(float(a_sym.mean()) * 1e3, 1)
         rows.append(row)
         print(row, file=sys.stderr, flush=True)
-    first_all, near_all = np.array(first_all), np.array(near_all)
-    with open(out / "loo_curve.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["threshold_mm", "fraction_within_first", "fraction_within_nearest"])
-        for t in thresholds:
-            w.writerow(
-                [
-                    int(t),
-                    round(float((first_all <= t * 1e-3).mean()), 4),
-                    round(float((near_all <= t * 1e-3).mean()), 4),
-                ]
-            )
+    write_curves(
+        out / "loo_reference_agreement.csv",
+        thresholds,
+        {"nearest_other": np.vstack(agree), "nearest_other_symmetric": np.vstack(agree_sym)},
+    )
+    if args.references_only:
+        print(f"wrote {out}/loo_reference_agreement.csv")
+        return 0
+    curves = {
+        "first": np.array(first_all),
+        "nearest": np.array(near_all),
+        "nearest_symmetric": np.array(sym_all),
+    }
+    fractions = write_curves(out / "loo_curve.csv", thresholds, curves)
     keys = list(dict.fromkeys(k for r in rows for k in r))
     with open(out / "loo_objects.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys)
@@ -133,13 +446,9 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(
-        thresholds, [(first_all <= t * 1e-3).mean() for t in thresholds], label="first reference"
-    )
-    ax.plot(
-        thresholds, [(near_all <= t * 1e-3).mean() for t in thresholds], label="nearest reference"
-    )
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for name, frac in fractions.items():
+        ax.plot(thresholds, frac, label=CURVE_LABELS[name])
     ax.set_xlabel("distance threshold (mm)")
     ax.set_ylabel("fraction of key points")
     ax.set_ylim(0, 1)
@@ -147,7 +456,7 @@ def main(argv=None) -> int:
     ax.legend()
     fig.tight_layout()
     fig.savefig(out / "loo_curve.png", dpi=120)
-    print(f"wrote {out}/loo_curve.csv, loo_objects.csv, loo_curve.png")
+    print(f"wrote {out}/loo_curve.csv, loo_objects.csv, loo_reference_agreement.csv, loo_curve.png")
     return 0
 
 
