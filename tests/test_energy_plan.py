@@ -37,6 +37,40 @@ def trained(hand):
     return train_model(records, n_trees=10, n_samples=200, seed=0)
 
 
+def outward_normal_cone_holds(points, outward, radius, half_height, sections, tol=1e-3):
+    """Each ``outward`` (the negated inward contact normal) is an outward normal of the
+    z-axis cylinder at its point: radial on the side, axial on a cap, and in the cone
+    between the two on a rim, where the surface normal is not unique."""
+    rho = np.linalg.norm(points[:, :2], axis=1)
+    on_side = rho > radius * np.cos(np.pi / sections) - tol
+    on_cap = np.abs(np.abs(points[:, 2]) - half_height) < tol
+    radial = np.c_[points[:, :2] / rho[:, None], np.zeros(len(points))]
+    axial = np.c_[np.zeros((len(points), 2)), np.sign(points[:, 2])]
+    for n, r, a, side, cap in zip(outward, radial, axial, on_side, on_cap, strict=True):
+        if side and cap:  # rim: n = α·radial + β·axial with α, β >= 0
+            (alpha, beta), *_ = np.linalg.lstsq(np.c_[r, a], n, rcond=None)
+            residual = np.linalg.norm(n - alpha * r - beta * a)
+            ok = alpha > -0.05 and beta > -0.05 and residual < 0.1
+        elif side or cap:
+            ok = n @ (r if side else a) > 0.9
+        else:
+            ok = False  # not on the surface at all
+        if not ok:
+            return False
+    return True
+
+
+def test_normal_cone_check_rejects_wrong_normals():
+    pts = np.array([[0.035, 0.0, 0.0], [0.0, 0.0, 0.055], [0.035, 0.0, 0.055]])
+    good = np.array([[1.0, 0, 0], [0, 0, 1.0], [0.6, 0, 0.8]])
+    assert outward_normal_cone_holds(pts, good, 0.035, 0.055, 40)
+    for i, bad in enumerate([[0, 0, 1.0], [1.0, 0, 0], [-0.6, 0, 0.8]]):
+        wrong = good.copy()
+        wrong[i] = bad
+        assert not outward_normal_cone_holds(pts, wrong, 0.035, 0.055, 40)
+    assert not outward_normal_cone_holds(np.array([[0.01, 0.0, 0.0]]), good[:1], 0.035, 0.055, 40)
+
+
 @pytest.fixture(scope="module")
 def cylinder():
     return MeshObject(trimesh.creation.cylinder(radius=0.035, height=0.11, sections=40), "cyl")
@@ -58,9 +92,7 @@ def test_cylinder_grasp_has_contacts_metrics_and_synergy(hand, model, cylinder):
     assert g.contacts.n >= 3
     assert set(g.contacts.links) <= set(hand.link_names)
     assert "thumb_tip" in g.contacts.keypoints or g.contacts.n >= 4
-    # inward normals: against the outward normal at the contact point
-    _, _, outward = cylinder.closest(g.contacts.points)
-    assert np.all(np.einsum("ij,ij->i", g.contacts.normals, outward) < -0.9)
+    assert outward_normal_cone_holds(g.contacts.points, -g.contacts.normals, 0.035, 0.055, 40)
     assert g.metrics is not None and g.metrics.n_contacts == g.contacts.n
     assert g.z.shape == (4,)
     assert np.all(g.q >= hand.lower - 1e-9) and np.all(g.q <= hand.upper + 1e-9)
