@@ -5,9 +5,9 @@ does (its §4.4), in three recorded stages:
 
 1. **Pre-grasp.** Candidate wrist poses are sampled around the object — palm facing a
    surface sample at a stand-off, across the smallest dimension for prolate and
-   oblate objects (seed 003), wrapped around the longest axis for round ones, and
-   uniformly random rotations on SO(3) — with the hand pre-shaped open through the
-   synergies. Each is scored with GraspIt!'s contact energy
+   oblate objects (seed 003), wrapped around the longest axis for elongated round
+   ones (a can), and uniformly random rotations on SO(3) — with the hand pre-shaped
+   open through the synergies. Each is scored with GraspIt!'s contact energy
        Q0 = Σ_i ( (‖d_i‖ / d_0)^α + 1 − n̂_iᵀ d_i / ‖d_i‖ )
    over the fingertip pads and the two palm keypoints (d_i from keypoint i to its
    closest object point, n̂_i the outward pad normal, d_0 = 1 cm). The best
@@ -56,6 +56,11 @@ log = logging.getLogger(__name__)
 #: Distance scale of the Q0 distance term (m).
 Q0_DISTANCE_SCALE = 0.01
 
+#: A round object gets side-wrap candidates around its longest axis when that axis is
+#: at least this many times its second extent (a can, a pear; not a ball or a cube,
+#: whose longest principal axis is arbitrary).
+WRAP_ELONGATION = 1.2
+
 
 def shape_class(extents: np.ndarray) -> str:
     """prolate / oblate / round from the principal extents (largest first)."""
@@ -65,6 +70,14 @@ def shape_class(extents: np.ndarray) -> str:
     if b > 1.6 * c:
         return "oblate"
     return "round"
+
+
+def axis_candidate_count(extents: np.ndarray, n_candidates: int) -> int:
+    """How many of ``n_candidates`` pre-grasps are placed from the principal axes: a
+    third for prolate, oblate and elongated round objects, none for balls and cubes."""
+    if shape_class(extents) == "round" and extents[0] < WRAP_ELONGATION * extents[1]:
+        return 0
+    return n_candidates // 3
 
 
 def _frame(z_axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
@@ -158,7 +171,7 @@ class SynergyPlanner(ClosingPlanner):
         axes, extents = object_frame(obj)
         kind = shape_class(extents)
         n = self.n_candidates
-        n_axis = n // 3
+        n_axis = axis_candidate_count(extents, n)
         n_random = n // 4
         n_surface = n - n_axis - n_random
         poses = []

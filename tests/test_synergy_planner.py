@@ -12,7 +12,7 @@ from handsim.objects.queries import MeshQuery, SDFGrid
 from handsim.synergy import load_basis
 from planners import closing
 from planners.base import get, grasps_equal
-from planners.synergy import SynergyPlanner
+from planners.synergy import SynergyPlanner, axis_candidate_count
 
 
 class MeshObject:
@@ -163,3 +163,12 @@ def test_round_objects_get_wrap_candidates_around_their_long_axis(hand, can):
     palm_normal, knuckles = poses[:, :3, 2], poses[:, :3, 0]
     wraps = (np.abs(palm_normal @ axis) < 1e-6) & (np.abs(np.abs(knuckles @ axis) - 1) < 1e-6)
     assert wraps.sum() >= planner.n_candidates // 3
+
+
+def test_axis_candidates_only_where_the_object_has_an_axis():
+    n = 96
+    assert axis_candidate_count(np.array([0.101, 0.066, 0.066]), n) == n // 3  # soup can
+    assert axis_candidate_count(np.array([0.19, 0.053, 0.036]), n) == n // 3  # banana
+    assert axis_candidate_count(np.array([0.085, 0.073, 0.028]), n) == n // 3  # box
+    assert axis_candidate_count(np.array([0.08, 0.08, 0.08]), n) == 0  # ball
+    assert axis_candidate_count(np.array([0.076, 0.076, 0.057]), n) == 0  # cube-like
