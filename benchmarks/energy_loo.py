@@ -201,6 +201,11 @@ def _best_image(
     return float(d[best].mean()), d[best]
 
 
+def _image_distances(kp: np.ndarray, rel_ref: np.ndarray, centre: np.ndarray, rot) -> np.ndarray:
+    """(7,) distances of ``kp`` to ``centre + rel_ref`` turned by ``rot`` (3, 3)."""
+    return np.linalg.norm(centre + rel_ref @ rot.T - kp, axis=1)
+
+
 def symmetric_errors(
     kp: np.ndarray, kp_ref: np.ndarray, sym: Symmetry, settings: SymmetrySettings = SYMMETRY
 ) -> np.ndarray:
@@ -230,14 +235,15 @@ def symmetric_errors(
             mean = np.linalg.norm(images - kp, axis=2).mean(axis=1)
             a0 = int(np.argmin(mean)) * step
 
-            def cost(a, d_rot=d_rot):
-                r = Rotation.from_rotvec(a * sym.axis).as_matrix() @ d_rot
-                return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1).mean()
+            def turned(a, d_rot=d_rot):
+                return Rotation.from_rotvec(a * sym.axis).as_matrix() @ d_rot
+
+            def cost(a, turned=turned):
+                return _image_distances(kp, rel, sym.centre, turned(a)).mean()
 
             res = minimize_scalar(cost, bounds=(a0 - step, a0 + step), method="bounded")
             a = res.x if res.fun < mean.min() else a0
-            r = Rotation.from_rotvec(a * sym.axis).as_matrix() @ d_rot
-            d = np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1)
+            d = _image_distances(kp, rel, sym.centre, turned(a))
             if d.mean() < best_mean:
                 best_mean, best_d = d.mean(), d
         return best_d
@@ -254,14 +260,15 @@ def symmetric_errors(
         images = sym.centre + np.einsum("kij,pj->kpi", starts, rel)
         r0 = starts[int(np.argmin(np.linalg.norm(images - kp, axis=2).mean(axis=1)))]
 
+        def turned(v):
+            return Rotation.from_rotvec(v).as_matrix() @ r0
+
         def cost(v):
-            r = Rotation.from_rotvec(v).as_matrix() @ r0
-            return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1).mean()
+            return _image_distances(kp, rel, sym.centre, turned(v)).mean()
 
         res = minimize(cost, np.zeros(3), method="Nelder-Mead", options={"xatol": 1e-6})
         v = res.x if res.fun < cost(np.zeros(3)) else np.zeros(3)
-        r = Rotation.from_rotvec(v).as_matrix() @ r0
-        return np.linalg.norm(sym.centre + rel @ r.T - kp, axis=1)
+        return _image_distances(kp, rel, sym.centre, turned(v))
     raise ValueError(f"unknown symmetry kind {sym.kind!r}")
 
 

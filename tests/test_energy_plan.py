@@ -37,6 +37,10 @@ def trained(hand):
     return train_model(records, n_trees=10, n_samples=200, seed=0)
 
 
+#: The test cylinder (m): z axis, centred at the origin.
+CYL_RADIUS, CYL_HALF_HEIGHT, CYL_SECTIONS = 0.035, 0.055, 40
+
+
 def outward_normal_cone_holds(points, outward, radius, half_height, sections, tol=1e-3):
     """Each ``outward`` (the negated inward contact normal) is an outward normal of the
     z-axis cylinder at its point: radial on the side, axial on a cap, and in the cone
@@ -73,7 +77,10 @@ def test_normal_cone_check_rejects_wrong_normals():
 
 @pytest.fixture(scope="module")
 def cylinder():
-    return MeshObject(trimesh.creation.cylinder(radius=0.035, height=0.11, sections=40), "cyl")
+    mesh = trimesh.creation.cylinder(
+        radius=CYL_RADIUS, height=2 * CYL_HALF_HEIGHT, sections=CYL_SECTIONS
+    )
+    return MeshObject(mesh, "cyl")
 
 
 @pytest.fixture(scope="module", params=["default", pytest.param("trained", marks=pytest.mark.slow)])
@@ -92,7 +99,9 @@ def test_cylinder_grasp_has_contacts_metrics_and_synergy(hand, model, cylinder):
     assert g.contacts.n >= 3
     assert set(g.contacts.links) <= set(hand.link_names)
     assert "thumb_tip" in g.contacts.keypoints or g.contacts.n >= 4
-    assert outward_normal_cone_holds(g.contacts.points, -g.contacts.normals, 0.035, 0.055, 40)
+    assert outward_normal_cone_holds(
+        g.contacts.points, -g.contacts.normals, CYL_RADIUS, CYL_HALF_HEIGHT, CYL_SECTIONS
+    )
     assert g.metrics is not None and g.metrics.n_contacts == g.contacts.n
     assert g.z.shape == (4,)
     assert np.all(g.q >= hand.lower - 1e-9) and np.all(g.q <= hand.upper + 1e-9)
