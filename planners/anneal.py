@@ -757,6 +757,7 @@ class AnnealPlanner(ClosingPlanner):
                 )
             )
         grasps.sort(key=lambda g: self._key(g.metrics), reverse=True)
+        grasps = [self._complete(hand, obj, g) for g in grasps[:n_grasps]]
         if not grasps:
             detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
             self.reason_ = (

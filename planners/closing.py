@@ -17,7 +17,8 @@ signed distance; the object is any value with ``signed_distance(points)`` and
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -412,13 +413,33 @@ def execute_pregrasp(
     return (t_contact, result, contacts), ""
 
 
-def score(hand: Hand, obj, basis: SynergyBasis, t: np.ndarray, result: CloseResult, contacts):
-    """The QualityReport of an executed grasp."""
+#: The metrics a planner searches and ranks with: force closure, epsilon_l1 and the GWS
+#: volume. The exact-cone epsilon, grip forces, synergy and kinematic metrics cost
+#: several times more and rank nothing, so only the grasps a planner returns get them
+#: (:meth:`ClosingPlanner._complete`).
+SEARCH_METRICS = ("force_closure", "hull")
+
+
+def score(
+    hand: Hand,
+    obj,
+    basis: SynergyBasis,
+    t: np.ndarray,
+    result: CloseResult,
+    contacts,
+    metrics=SEARCH_METRICS,
+):
+    """The QualityReport of an executed grasp (``metrics=None``: every metric)."""
     from handsim.quality import evaluate
     from planners.grasp import Grasp
 
     stub = Grasp(world_from_palm=t, q=result.q, z=result.z_end, contacts=contacts)
-    return evaluate(hand, obj, stub, basis=basis)
+    return evaluate(hand, obj, stub, basis=basis, metrics=metrics)
+
+
+def synergy_feasible(report) -> bool:
+    """Whether the report's synergy-feasible force distribution exists."""
+    return report.synergy is not None and bool(report.synergy.feasible)
 
 
 def ranking_key(report) -> tuple[float, float]:
@@ -444,6 +465,26 @@ class ClosingPlanner(PlannerBase):
         )
 
     def _score(self, hand, obj, t, result, contacts):
+        """The search metrics (:data:`SEARCH_METRICS`) of an executed grasp."""
         return score(hand, obj, self._basis, t, result, contacts)
+
+    def _complete(self, hand, obj, grasp):
+        """``grasp`` with every quality metric; the time is added to its force-closure
+        stage, whose trace record also gets ``synergy_feasible``."""
+        from handsim.quality import evaluate
+
+        t0 = time.perf_counter()
+        report = evaluate(hand, obj, grasp, basis=self._basis)
+        dt = time.perf_counter() - t0
+        *head, fc = grasp.trace
+        scores = {**fc.scores, "synergy_feasible": float(synergy_feasible(report))}
+        times = {**grasp.stage_times}
+        times["force_closure"] = times.get("force_closure", 0.0) + dt
+        return replace(
+            grasp,
+            metrics=report,
+            trace=(*head, replace(fc, scores=scores, time_s=fc.time_s + dt)),
+            stage_times=times,
+        )
 
     _key = staticmethod(ranking_key)

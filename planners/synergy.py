@@ -367,7 +367,6 @@ class SynergyPlanner(ClosingPlanner):
                     "epsilon_l1": self._key(report)[0],
                     "gws_volume": self._key(report)[1],
                     "force_closure": float(bool(report.force_closure)),
-                    "synergy_feasible": float(bool(getattr(report, "synergy_feasible", False))),
                 },
                 time.perf_counter() - tf,
             )
@@ -403,10 +402,11 @@ class SynergyPlanner(ClosingPlanner):
             others = [g for g in grasps if not g.metrics.force_closure]
             ranked = physics_rank(hand, obj, closed, self.physics, n_grasps, self.physics_budget)
             grasps = ranked + others
+        grasps = [self._complete(hand, obj, g) for g in grasps[:n_grasps]]
         if not grasps:
             detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
             self.reason_ = f"no grasp from {len(order)} candidates ({kind}): {detail}"
         elif len(grasps) < n_grasps:
             self.reason_ = f"found {len(grasps)} of {n_grasps} grasps"
         log.info("synergy planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start)
-        return grasps[:n_grasps]
+        return grasps

@@ -120,6 +120,9 @@ def test_check_planner(name, hand, can):
         assert g.world_from_palm.shape == (4, 4)
         assert g.q.shape == (hand.n_dof,)
         assert g.planner == name
+        # Planners may search with a few metrics, but what they return has them all.
+        skipped = [m for m, status in g.metrics.status.items() if status.startswith("skipped")]
+        assert not skipped, skipped
     if len(first) < 2:
         assert planner.reason_
 

@@ -80,6 +80,8 @@ def test_trace_invariants(hand, can, can_grasps):
         # The returned grasp is never worse than the contact stage.
         assert fc.scores["epsilon_l1"] >= contact.scores["epsilon_l1"] - 1e-12
         assert g.metrics.epsilon_l1 == pytest.approx(fc.scores["epsilon_l1"])
+        # The recorded synergy feasibility is the returned report's.
+        assert fc.scores["synergy_feasible"] == float(closing.synergy_feasible(g.metrics))
         # Final penetration of the returned posture.
         final = clearance(hand, can, hand.link_poses(g.q, g.world_from_palm))
         assert final.penetration <= 1e-3 + 1e-6
