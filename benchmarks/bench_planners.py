@@ -1,7 +1,7 @@
 """Synergy planner vs GraspIt!'s simulated annealing, side by side (not a test).
 
     python benchmarks/bench_planners.py [--objects ycb:005_tomato_soup_can ...]
-        [--steps 70000] [--seed 0] [--k 4] [--grasps 5]
+        [--steps 70000] [--seeds 0 1 2] [--k 4] [--grasps 5]
 
 Both planners run in this process on one core (thread pools capped at 1, CPU
 affinity pinned when the OS allows), on the same objects, one after the other.
@@ -17,6 +17,11 @@ time it would have taken had the state been closed right when found (generous to
 baseline). ``anneal_to_syn_eps_s`` is that time for the first annealed grasp with
 epsilon >= the synergy planner's best, or "never"; ``speed_x`` divides it by the
 synergy planner's time to its own best epsilon. Target (issue 4): speed_x >= 10.
+
+With several ``--seeds`` every object runs once per seed (both planners) and a last
+table gives each object's median speed-up over the seeds; a seed where anneal never
+reaches the synergy planner's epsilon counts as infinitely faster, one where the
+synergy planner finds no grasp as 0.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import math  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
 
@@ -79,16 +85,16 @@ def fmt(x) -> str:
     return str(x)
 
 
-def run(obj_spec: str, hand, args) -> dict:
+def run(obj_spec: str, hand, args, seed: int) -> dict:
     obj = load(obj_spec)
     obj.signed_distance(np.zeros((1, 3)))  # build the distance structures outside the clocks
     obj.closest(np.zeros((1, 3)))
-    row: dict = {"object": obj_spec.removeprefix("ycb:")}
+    row: dict = {"object": obj_spec.removeprefix("ycb:"), "seed": seed}
 
     syn = get("synergy", k=args.k)
     with EvaluateProbe() as probe:
         t = time.perf_counter()
-        syn_grasps = syn.plan(hand, obj, args.grasps, args.seed)
+        syn_grasps = syn.plan(hand, obj, args.grasps, seed)
         syn_time = time.perf_counter() - t
     syn_best = max((g.metrics.epsilon_l1 for g in syn_grasps), default=0.0)
     row["syn_total_s"] = syn_time
@@ -102,7 +108,7 @@ def run(obj_spec: str, hand, args) -> dict:
     ann = get("anneal", k=args.k, steps=args.steps)
     with EvaluateProbe() as probe:
         t = time.perf_counter()
-        ann_grasps = ann.plan(hand, obj, args.grasps, args.seed)
+        ann_grasps = ann.plan(hand, obj, args.grasps, seed)
         ann_time = time.perf_counter() - t
     found = []  # (credited time, eps, fc) per annealed grasp
     for g in ann_grasps:
@@ -136,7 +142,7 @@ def main() -> None:
     )
     ap.add_argument("--objects", nargs="+", default=list(DEFAULT_OBJECTS))
     ap.add_argument("--steps", type=int, default=70000)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--k", type=int, default=4)
     ap.add_argument("--grasps", type=int, default=5)
     args = ap.parse_args()
@@ -145,10 +151,11 @@ def main() -> None:
     hand = load_hand("hand15")
     print(
         f"# {platform.processor() or platform.machine()}, 1 core, k={args.k}, "
-        f"anneal steps={args.steps}, seed={args.seed}, n_grasps={args.grasps}"
+        f"anneal steps={args.steps}, seeds={args.seeds}, n_grasps={args.grasps}"
     )
     cols = [
         "object",
+        "seed",
         "syn_total_s",
         "syn_first_fc_s",
         "syn_to_best_s",
@@ -165,12 +172,34 @@ def main() -> None:
     print("|" + "---|" * len(cols))
     rows = []
     for spec in args.objects:
-        row = run(spec, hand, args)
-        rows.append(row)
-        print("| " + " | ".join(fmt(row[c]) for c in cols) + " |", flush=True)
+        for seed in args.seeds:
+            row = run(spec, hand, args, seed)
+            rows.append(row)
+            print("| " + " | ".join(fmt(row[c]) for c in cols) + " |", flush=True)
     for row in rows:
         if row["ann_reason"]:
-            print(f"# {row['object']}: anneal: {row['ann_reason']}")
+            print(f"# {row['object']} seed {row['seed']}: anneal: {row['ann_reason']}")
+    if len(args.seeds) > 1:
+        print("\n| object | speed_x per seed | median speed_x |\n|---|---|---|")
+        for spec in args.objects:
+            name = spec.removeprefix("ycb:")
+            ratios = [median_ratio_value(r) for r in rows if r["object"] == name]
+            print(
+                f"| {name} | {', '.join(fmt_ratio(x) for x in ratios)} | "
+                f"{fmt_ratio(float(np.median(ratios)))} |"
+            )
+
+
+def median_ratio_value(row: dict) -> float:
+    """A row's speed-up for the median: inf when anneal never reaches the synergy
+    planner's epsilon, 0 when the synergy planner found no grasp."""
+    if row["speed_x"] is not None:
+        return float(row["speed_x"])
+    return math.inf if row["syn_best_eps"] > 0 else 0.0
+
+
+def fmt_ratio(x: float) -> str:
+    return "never" if math.isinf(x) else f"{x:.1f}"
 
 
 if __name__ == "__main__":

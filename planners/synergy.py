@@ -6,8 +6,10 @@ does (its §4.4), in three recorded stages:
 1. **Pre-grasp.** Candidate wrist poses are sampled around the object — palm facing a
    surface sample at a stand-off, across the smallest dimension for prolate and
    oblate objects (seed 003), wrapped around the longest axis for elongated round
-   ones (a can), and uniformly random rotations on SO(3) — with the hand pre-shaped
-   open through the synergies. Each is scored with GraspIt!'s contact energy
+   ones (a can), and rotations uniform on SO(3) that straddle objects at least 45 mm
+   wide (the open hand's grasp centre on the long axis, backed off along the palm
+   normal until clear) — with the hand pre-shaped open through the synergies. Each is
+   scored with GraspIt!'s contact energy
        Q0 = Σ_i ( (‖d_i‖ / d_0)^α + 1 − n̂_iᵀ d_i / ‖d_i‖ )
    over the fingertip pads and the two palm keypoints (d_i from keypoint i to its
    closest object point, n̂_i the outward pad normal, d_0 = 1 cm). The best
@@ -60,6 +62,14 @@ Q0_DISTANCE_SCALE = 0.01
 #: at least this many times its second extent (a can, a pear; not a ball or a cube,
 #: whose longest principal axis is arbitrary).
 WRAP_ELONGATION = 1.2
+
+#: Objects at least this wide (second principal extent, m) get ``STRADDLE_SHARE`` of
+#: their pre-grasp candidates straddling them (the open hand's grasp centre on the long
+#: axis, random orientation, backed off until clear); narrower ones (a golf ball, dice,
+#: cutlery, markers) fill too little of the hand and get a quarter of random
+#: orientations with the palm centre on a ray from the object's centre instead.
+STRADDLE_MIN_WIDTH = 0.045
+STRADDLE_SHARE = 0.375
 
 
 def shape_class(extents: np.ndarray) -> str:
@@ -163,7 +173,9 @@ class SynergyPlanner(ClosingPlanner):
 
     # ------------------------------------------------------------------ stage 1
     def _candidates(self, hand, obj, rng: np.random.Generator, z_open: np.ndarray):
-        """(N, 4, 4) wrist poses with the palm centre ``standoff`` off the surface."""
+        """(N, 4, 4) pre-grasp wrist poses and the shape class: surface-facing, axis and
+        (narrow objects) random poses with the palm centre ``standoff`` off the surface,
+        then (objects at least ``STRADDLE_MIN_WIDTH`` wide) straddling ones."""
         basis = self._basis
         q_open, _ = basis.to_joints(z_open)
         pos, _ = hand.keypoints(q_open)
@@ -172,8 +184,9 @@ class SynergyPlanner(ClosingPlanner):
         kind = shape_class(extents)
         n = self.n_candidates
         n_axis = axis_candidate_count(extents, n)
-        n_random = n // 4
-        n_surface = n - n_axis - n_random
+        straddle = extents[1] >= STRADDLE_MIN_WIDTH
+        n_random = int(n * STRADDLE_SHARE) if straddle else n // 4
+        n_surface = max(0, n - n_axis - n_random)
         poses = []
         pts, nrm = obj.sample_surface(max(n_surface, 1), seed=int(rng.integers(2**31)))
         for p, nn in zip(pts[:n_surface], nrm[:n_surface], strict=False):
@@ -191,17 +204,56 @@ class SynergyPlanner(ClosingPlanner):
                 centre = np.zeros(3)
             surface = self._ray_surface(obj, centre, u)
             poses.append((surface, u, hint))
-        rots = Rotation.random(n_random, random_state=rng).as_matrix() if n_random else []
-        for r in rots:
-            u = r[:, 2]
-            poses.append((self._ray_surface(obj, np.zeros(3), u), u, r[:, 0]))
+        if not straddle:  # random orientations, palm centre off the surface on a ray
+            rots = Rotation.random(n_random, random_state=rng).as_matrix() if n_random else []
+            for r in rots:
+                u = r[:, 2]
+                poses.append((self._ray_surface(obj, np.zeros(3), u), u, r[:, 0]))
         out = np.tile(np.eye(4), (len(poses), 1, 1))
         for i, (p, nn, hint) in enumerate(poses):
             rot = _frame(np.asarray(nn, float), np.asarray(hint, float))
             out[i, :3, :3] = rot
             # the palm centre keypoint lands at p + n * standoff
             out[i, :3, 3] = p + nn * self.standoff - rot @ palm_centre
+        if straddle:
+            straddling = self._straddling_candidates(
+                hand, obj, rng, q_open, axes, extents, n_random
+            )
+            out = np.concatenate([out, straddling])
         return out, kind
+
+    def _straddling_candidates(self, hand, obj, rng, q_open, axes, extents, n: int):
+        """(n, 4, 4) wrist poses of random orientation (uniform on SO(3)) with the open
+        hand's grasp centre — midway between the thumb tip and the mean finger tip — on
+        the object's long axis, moved back along the palm normal until clear: the hand
+        straddles the object, which gives power grasps the surface-facing poses miss
+        (a can taken from its end, fingers along the side)."""
+        pos, _ = hand.keypoints(q_open)
+        names = hand.keypoint_names
+        fingers = [names.index(f"{f}_tip") for f in ("index", "middle", "ring", "little")]
+        grasp_centre = 0.5 * (pos[names.index("thumb_tip")] + pos[fingers].mean(axis=0))
+        out = np.tile(np.eye(4), (n, 1, 1))
+        if n == 0:
+            return out
+        out[:, :3, :3] = Rotation.random(n, random_state=rng).as_matrix()
+        along = rng.uniform(-0.25, 0.25, size=n) * extents[0]
+        out[:, :3, 3] = along[:, None] * axes[:, 0] - out[:, :3, :3] @ grasp_centre
+        return self._retreat(hand, obj, q_open, out)
+
+    def _retreat(self, hand, obj, q_open, poses, iters: int = 12):
+        """Poses moved back along their palm normals (palm frame +z) until the open hand
+        clears the object by ``pregrasp_clearance``; at most ``iters`` steps, each by the
+        missing clearance plus 1 mm (a pose still too close is penalised when scored)."""
+        poses = poses.copy()
+        q = np.tile(q_open, (len(poses), 1))
+        for _ in range(iters):
+            clear = batch_min_clearance(hand, obj, hand.link_poses(q, poses))
+            short = clear < self.pregrasp_clearance
+            if not short.any():
+                break
+            step = (self.pregrasp_clearance - clear[short]) + 1e-3
+            poses[short, :3, 3] += poses[short, :3, 2] * step[:, None]
+        return poses
 
     @staticmethod
     def _ray_surface(obj, origin: np.ndarray, direction: np.ndarray) -> np.ndarray:

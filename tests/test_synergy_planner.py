@@ -10,7 +10,7 @@ from handsim.collision import clearance
 from handsim.errors import HandsimError
 from handsim.objects.queries import MeshQuery, SDFGrid
 from handsim.synergy import load_basis
-from planners import closing
+from planners import closing, synergy
 from planners.base import get, grasps_equal
 from planners.synergy import SynergyPlanner, axis_candidate_count
 
@@ -174,3 +174,55 @@ def test_axis_candidates_only_where_the_object_has_an_axis():
     assert axis_candidate_count(np.array([0.085, 0.073, 0.028]), n) == n // 3  # box
     assert axis_candidate_count(np.array([0.08, 0.08, 0.08]), n) == 0  # ball
     assert axis_candidate_count(np.array([0.076, 0.076, 0.057]), n) == 0  # cube-like
+
+
+def test_straddling_candidates_centre_the_open_hand_on_the_axis_and_clear_it(hand, can):
+    # The straddling family puts the open hand's grasp centre on the can's long axis in
+    # a random orientation, then backs the hand off along its palm normal until clear:
+    # every pose is collision-free and its grasp centre is a point of the axis moved
+    # back (never forward) along the palm's +z.
+    planner = SynergyPlanner()
+    planner._basis = load_basis(planner.basis, planner.k)
+    z_open = planner._basis.to_synergy(hand.pose("open"))
+    q_open, _ = planner._basis.to_joints(z_open)
+    axes, extents = closing.object_frame(can)
+    poses = planner._straddling_candidates(
+        hand, can, np.random.default_rng(0), q_open, axes, extents, 24
+    )
+    assert poses.shape == (24, 4, 4)
+    names = hand.keypoint_names
+    fingers = [names.index(f"{f}_tip") for f in ("index", "middle", "ring", "little")]
+    backed_off = 0
+    for pose in poses:
+        c = clearance(hand, can, hand.link_poses(q_open, pose))
+        assert c.min >= planner.pregrasp_clearance - 1e-6
+        pos, _ = hand.keypoints(q_open, pose)
+        centre = 0.5 * (pos[names.index("thumb_tip")] + pos[fingers].mean(axis=0))
+        (along, back), *_ = np.linalg.lstsq(np.column_stack([axes[:, 0], pose[:3, 2]]), centre)
+        assert np.allclose(along * axes[:, 0] + back * pose[:3, 2], centre, atol=1e-9)
+        assert abs(along) <= 0.25 * extents[0] + 1e-9
+        assert back >= -1e-9
+        backed_off += back > 0.01
+    assert backed_off >= 12  # most start inside the can and had to back off
+
+
+def test_only_objects_wide_enough_to_fill_the_hand_are_straddled(hand, can, monkeypatch):
+    planner = SynergyPlanner()
+    planner._basis = load_basis(planner.basis, planner.k)
+    z_open = planner._basis.to_synergy(hand.pose("open"))
+    calls = []
+    original = SynergyPlanner._straddling_candidates
+
+    def counted(self, *args):
+        calls.append(args[-1])
+        return original(self, *args)
+
+    monkeypatch.setattr(SynergyPlanner, "_straddling_candidates", counted)
+    poses, _ = planner._candidates(hand, can, np.random.default_rng(0), z_open)
+    assert calls == [int(planner.n_candidates * synergy.STRADDLE_SHARE)]
+    assert len(poses) == planner.n_candidates
+    marker = MeshObject(trimesh.creation.cylinder(radius=0.009, height=0.12, sections=24), 0.02)
+    assert closing.object_frame(marker)[1][1] < synergy.STRADDLE_MIN_WIDTH
+    poses, _ = planner._candidates(hand, marker, np.random.default_rng(0), z_open)
+    assert calls == [int(planner.n_candidates * synergy.STRADDLE_SHARE)]
+    assert len(poses) == planner.n_candidates
