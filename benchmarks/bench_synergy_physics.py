@@ -9,9 +9,9 @@ grasps; each force-closure one, in the planner's order, is simulated with the
 per object and seed (holds per force-closure grasp, in rank order; * when the
 top-ranked one holds) and the totals: grasps that hold, runs whose top-ranked grasp
 holds, runs where some grasp holds. ``--param`` sets a module constant of
-planners.synergy or a planner hyper-parameter, for A/B runs (``STRADDLE_SHARE=0``
-gives the planner without straddling candidates). ``--out`` writes one JSON line
-per run (append-safe: finished runs survive a crash).
+planners.synergy or a planner hyper-parameter, for A/B runs
+(``STRADDLE_MIN_WIDTH=1`` straddles nothing: the candidates before straddling).
+``--out`` writes one JSON line per run (append-safe: finished runs survive a crash).
 """
 
 from __future__ import annotations
