@@ -186,7 +186,7 @@ class SynergyPlanner(ClosingPlanner):
         n_axis = axis_candidate_count(extents, n)
         straddle = extents[1] >= STRADDLE_MIN_WIDTH
         n_random = int(n * STRADDLE_SHARE) if straddle else n // 4
-        n_surface = max(0, n - n_axis - n_random)
+        n_surface = n - n_axis - n_random
         poses = []
         pts, nrm = obj.sample_surface(max(n_surface, 1), seed=int(rng.integers(2**31)))
         for p, nn in zip(pts[:n_surface], nrm[:n_surface], strict=False):
