@@ -149,16 +149,18 @@ def test_scaled_catalogue_object_reuses_the_shipped_decomposition(tmp_path, monk
     assert not status.ready and status.path.is_relative_to(tmp_path)
     with caplog.at_level("WARNING"):
         parts = half.convex_parts
-    assert not caplog.records, "scaling the shipped decomposition needs no V-HACD"
+    assert not caplog.records, "scaling the shipped decomposition needs no CoACD"
     assert len(parts) == len(full.convex_parts)
-    for a, b in zip(parts, full.convex_parts, strict=True):
-        assert np.allclose(a.vertices, 0.5 * b.vertices)
+    for a, b in zip(parts, full.convex_parts, strict=True):  # written at 9 digits, re-hulled
+        assert np.allclose(a.bounds, 0.5 * b.bounds, atol=1e-8)
+        assert a.volume == pytest.approx(0.125 * b.volume, rel=1e-6)
     assert half.decomposition_status().reason == "cached"
+    assert "method recipe" in status.path.read_text()
 
 
 def test_stale_decomposition_is_announced_once(tmp_path, monkeypatch, caplog):
     """A decomposition made for another mesh is ignored, and the object, the reason and
-    the cache path are said once on stderr before V-HACD runs."""
+    the cache path are said once on stderr before CoACD runs."""
     monkeypatch.setenv("HANDSIM_CACHE_DIR", str(tmp_path))
     stale = tmp_path / "stale.obj"
     decompose.write_parts_obj([trimesh.creation.box()], stale, ["mesh_sha256 0123"])
@@ -168,7 +170,7 @@ def test_stale_decomposition_is_announced_once(tmp_path, monkeypatch, caplog):
     )
     status = obj.decomposition_status()
     assert not status.ready and "made for another mesh" in status.reason
-    monkeypatch.setattr(decompose, "vhacd", lambda mesh: [mesh.convex_hull])
+    monkeypatch.setattr(decompose, "coacd", lambda mesh: [mesh.convex_hull])
     with caplog.at_level("WARNING"):
         obj._compute_parts(status)
         obj._compute_parts(status)

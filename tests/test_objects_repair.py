@@ -150,19 +150,3 @@ def test_cli_list_and_show(tmp_path, capsys):
     img = np.asarray(Image.open(out))
     assert img.shape[2] == 3 and img.std() > 5  # not a blank frame
     assert main(["objects", "show", "ycb:nothing", "--out", str(out)]) == 2
-
-
-def test_vhacd_decomposition_cached_and_deterministic(tmp_path, monkeypatch):
-    monkeypatch.setenv("HANDSIM_CACHE_DIR", str(tmp_path / "cache"))
-    a = trimesh.creation.box(extents=(0.10, 0.02, 0.02))
-    b = trimesh.creation.box(extents=(0.02, 0.02, 0.08))
-    b.apply_translation((0.04, 0.0, 0.05))
-    ell = trimesh.boolean.union([a, b], engine="manifold")
-    path = _write(ell, tmp_path / "ell.stl")
-    first = load(str(path)).decomposition_path
-    assert first.is_relative_to(tmp_path / "cache")
-    text = first.read_text()
-    assert "method vhacd" in text and text.count("\no ") + text.startswith("o ") >= 2
-    first.unlink()
-    again = load(str(path)).decomposition_path
-    assert again.read_text() == text  # recomputed identically

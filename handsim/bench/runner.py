@@ -71,6 +71,7 @@ def prepare_objects(config: BenchConfig) -> dict[str, dict[str, Any]]:
             entry.update(
                 decomposition=status.reason if status.ready else "computed",
                 decomposition_sha256=hashlib.sha256(path.read_bytes()).hexdigest(),
+                decomposition_fidelity=obj.decomposition_fidelity.as_dict(),
             )
         out[spec] = entry
     return out

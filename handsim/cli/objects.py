@@ -72,9 +72,11 @@ def cmd_check(args: argparse.Namespace) -> int:
     from handsim.objects import load
 
     try:
-        with steps("objects check", ["load"], args.quiet) as step:
+        with steps("objects check", ["load", "decompose"], args.quiet) as step:
             step("load, check and repair")
             obj = load(args.path, scale=args.scale)
+            step("convex decomposition and its fidelity")
+            decomposition = describe_decomposition(obj)
     except (HandsimError, OSError) as exc:
         print(f"{args.path}: unusable: {exc}")
         return 1
@@ -90,8 +92,25 @@ def cmd_check(args: argparse.Namespace) -> int:
         print("  no repairs needed")
     for r in obj.repairs:
         print(f"  {r}")
+    print(f"  {decomposition}")
     sys.stdout.flush()
     return 0
+
+
+def describe_decomposition(obj) -> str:
+    """One line: how the simulator's convex parts were made and how well they match."""
+    from handsim.objects import decompose
+
+    try:
+        f = obj.decomposition_fidelity
+        method = decompose.read_header(obj.decomposition_path).get("method", "?").split()[0]
+    except Exception as exc:  # the mesh still plans; the simulator cannot load it
+        return f"decomposition failed: {' '.join(str(exc).split()) or type(exc).__name__}"
+    return (
+        f"decomposition: {method}, {f.n_parts} convex parts, at most {f.outside_mm:.2f} mm "
+        f"outside the mesh, missing at most {f.missing_mm:.2f} mm of it, volume "
+        f"{f.volume_ratio:.3f} x the mesh"
+    )
 
 
 def cmd_build(args: argparse.Namespace) -> int:

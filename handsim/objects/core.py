@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +38,7 @@ class GraspObject:
     shape_tag: str = "mesh"
     ycb_id: str | None = None
     repairs: tuple[str, ...] = ()  #: what the loader repaired ("warning: ..." = note only)
-    #: convex parts in the mesh frame, computed on demand (None: convex mesh or V-HACD)
+    #: convex parts in the mesh frame, computed on demand (None: convex mesh or CoACD)
     parts_fn: Callable[[], list[trimesh.Trimesh]] | None = field(default=None, repr=False)
     #: committed decomposition to use if its mesh hash matches (catalogue objects)
     shipped_decomposition: Path | None = field(default=None, repr=False)
@@ -185,11 +186,28 @@ class GraspObject:
         return self.signed_distance(points, exact=True) < 0
 
     # ------------------------------------------------------------------ decomposition
+    @functools.cached_property
+    def decomposition_method(self) -> str:
+        """How the decomposition is made when no shipped one fits: ``recipe`` (the
+        catalogue's parts, e.g. scaled), ``convex`` (the mesh is its own hull) or
+        ``coacd`` with CoACD's version and settings (:data:`decompose.COACD`)."""
+        if self.parts_fn is not None:
+            return "recipe"
+        if self.is_convex:
+            return "convex"
+        return "coacd " + decompose.COACD.describe()
+
     def decomposition_status(self) -> DecompositionStatus:
-        """Where the convex decomposition is, or why it still has to be computed."""
+        """Where the convex decomposition is, or why it still has to be computed.
+
+        The user cache holds one file per mesh and method:
+        ``decompositions/<mesh hash>-<method key>.obj``, so changing the method or its
+        parameters never reuses a file made with others.
+        """
         shipped = self.shipped_decomposition
-        cached = decompose.cache_root() / "decompositions" / f"{self.mesh_hash[:24]}.obj"
-        reason = "not computed yet for this mesh"
+        key = decompose.method_key(self.decomposition_method)
+        cached = decompose.cache_root() / "decompositions" / f"{self.mesh_hash[:24]}-{key}.obj"
+        reason = "not computed yet for this mesh and method"
         if shipped is not None:
             if shipped.is_file() and _made_for(shipped) == self.mesh_hash:
                 return DecompositionStatus(shipped, True, "shipped")
@@ -198,26 +216,49 @@ class GraspObject:
                 if shipped.is_file()
                 else f"the shipped decomposition {shipped} is missing"
             )
-        if cached.is_file() and _made_for(cached) == self.mesh_hash:
-            return DecompositionStatus(cached, True, "cached")
+        if cached.is_file():
+            header = decompose.read_header(cached)
+            if header.get("mesh_sha256") == self.mesh_hash and header.get("key") == key:
+                return DecompositionStatus(cached, True, "cached")
         return DecompositionStatus(cached, False, reason)
 
     @functools.cached_property
     def decomposition_path(self) -> Path:
-        """OBJ of the convex decomposition (one ``o`` group per hull), in the mesh frame."""
+        """OBJ of the convex decomposition (one ``o`` group per hull), in the mesh frame.
+
+        A computed one records its method and its :func:`decompose.fidelity` in the
+        header.
+        """
         status = self.decomposition_status()
         if status.ready:
             return status.path
+        t0 = time.perf_counter()
         parts, method = self._compute_parts(status)
-        return decompose.write_parts_obj(
-            parts,
-            status.path,
-            header=[f"mesh_sha256 {self.mesh_hash}", f"method {method}", f"object {self.name}"],
+        seconds = time.perf_counter() - t0
+        measured = decompose.fidelity(self, parts)
+        log.info(
+            "%s: %s decomposition in %.1f s: %d parts, %.2f mm outside, %.2f mm missing",
+            self.name,
+            method.split()[0],
+            seconds,
+            measured.n_parts,
+            measured.outside_mm,
+            measured.missing_mm,
         )
+        header = [
+            f"mesh_sha256 {self.mesh_hash}",
+            f"method {method}",
+            f"key {decompose.method_key(self.decomposition_method)}",
+            f"object {self.name}",
+            *measured.header(),
+        ]
+        return decompose.write_parts_obj(parts, status.path, header=header)
 
     def _compute_parts(
         self, status: DecompositionStatus | None = None
     ) -> tuple[list[trimesh.Trimesh], str]:
+        """Convex parts and the method line of the header: recipe, convex, CoACD or
+        (when CoACD fails, said once on stderr) V-HACD."""
         parts = self.parts_fn() if self.parts_fn is not None else None
         if parts:
             return parts, "recipe"
@@ -225,17 +266,31 @@ class GraspObject:
             return [self.mesh.convex_hull], "convex"
         if status is not None:
             announce(
-                f"{self.name}: computing a convex decomposition with V-HACD ({status.reason}); "
+                f"{self.name}: computing a convex decomposition with CoACD ({status.reason}); "
                 f"caching it in {status.path}"
             )
-        return decompose.vhacd(self.mesh), "vhacd " + " ".join(
-            f"{k}={v}" for k, v in decompose.VHACD_PARAMS.items()
-        )
+        try:
+            return decompose.coacd(self.mesh), "coacd " + decompose.COACD.describe()
+        except Exception as exc:  # CoACD missing or failing: V-HACD, said once
+            reason = " ".join(str(exc).split()) or type(exc).__name__
+            announce(
+                f"{self.name}: CoACD failed ({reason}); falling back to V-HACD, whose hulls "
+                "stand farther outside the mesh"
+            )
+        params = " ".join(f"{k}={v}" for k, v in decompose.VHACD_PARAMS.items())
+        return decompose.vhacd(self.mesh), f"vhacd {params} (CoACD failed)"
 
     @functools.cached_property
     def convex_parts(self) -> list[trimesh.Trimesh]:
         """Convex hulls (mesh frame) whose union approximates the mesh."""
         return decompose.read_parts_obj(self.decomposition_path)
+
+    @functools.cached_property
+    def decomposition_fidelity(self) -> decompose.DecompositionFidelity:
+        """How well the decomposition matches the mesh (:func:`decompose.fidelity`): as
+        recorded in the decomposition file's header, else measured now."""
+        recorded = decompose.read_fidelity(self.decomposition_path)
+        return recorded if recorded is not None else decompose.fidelity(self)
 
 
 def _farthest_points(pts: np.ndarray, n: int, start: int) -> np.ndarray:

@@ -1,31 +1,41 @@
-"""Convex decompositions for PyBullet, written as one OBJ with one ``o`` group per hull.
+"""Convex decompositions for PyBullet, written as one OBJ with one ``o`` group per hull,
+and how well they match the mesh (:func:`fidelity`).
 
-Catalogue objects are decomposed exactly by their recipes (the convex pieces they are
-built from, or polar wedges of a vessel's wall); imported meshes that are not convex
-go through PyBullet's V-HACD (``p.vhacd``) with :data:`VHACD_PARAMS`. Results are cached
-by mesh hash: the catalogue's under ``objects/cache/`` (committed) and everything else
-under :func:`cache_root` ``/decompositions`` (``$HANDSIM_CACHE_DIR``, else
-``$XDG_CACHE_HOME/handsim``, else ``~/.cache/handsim``).
+Catalogue objects are decomposed by their recipes (the convex pieces they are built
+from, or polar wedges of a vessel's wall); imported meshes that are not convex go
+through CoACD (:func:`coacd`, :data:`COACD`), one connected component at a time, with
+PyBullet's V-HACD (:func:`vhacd`) only as the fallback when CoACD fails. Results are
+cached: the catalogue's under ``objects/cache/`` (committed, checked by mesh hash) and
+everything else under :func:`cache_root` ``/decompositions`` (``$HANDSIM_CACHE_DIR``,
+else ``$XDG_CACHE_HOME/handsim``, else ``~/.cache/handsim``), keyed by the mesh hash
+and the method with its parameters (:func:`method_key`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import itertools
 import logging
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
 
-from handsim.errors import AssetError
+from handsim.errors import AssetError, HandsimError
+
+if TYPE_CHECKING:
+    from handsim.objects.core import GraspObject
 
 log = logging.getLogger(__name__)
 
-#: V-HACD settings (moderate resolution). Single-threaded V-HACD is deterministic.
+#: V-HACD settings (moderate resolution), the fallback when CoACD fails. Single-threaded
+#: V-HACD is deterministic.
 VHACD_PARAMS: dict[str, float | int] = {
     "resolution": 100_000,
     "concavity": 0.0025,
@@ -59,34 +69,71 @@ def mesh_hash(mesh: trimesh.Trimesh) -> str:
 
 
 # ----------------------------------------------------------------- slicing into cells
+def levels(mesh: trimesh.Trimesh, axis: int = 2, decimals: int = 7) -> np.ndarray:
+    """Sorted distinct vertex coordinates of ``mesh`` along ``axis`` (rounded to 0.1 um).
+
+    For a solid of revolution (or a boolean of them) these are the profile's rows:
+    between two consecutive levels every profile segment is straight, so a slab of
+    the wall between them has no concavity along the profile.
+    """
+    return np.unique(np.round(np.asarray(mesh.vertices)[:, axis], decimals))
+
+
 def polar_cells(
-    bounds: np.ndarray, sectors: int, floor_z: float, slabs: int
+    bounds: np.ndarray, sectors: int, cuts: Sequence[float], floor_z: float
 ) -> list[trimesh.Trimesh]:
-    """Cells for a vessel about the z axis: one floor slab, then ``slabs`` x ``sectors`` wedges."""
+    """Cells for a vessel about the z axis, cut at the heights ``cuts``.
+
+    Below ``bounds[0, 2] + floor_z`` (the solid floor) the slabs are whole discs; above,
+    every slab is split into ``sectors`` wedges.
+    """
     (x0, y0, z0), (x1, y1, z1) = np.asarray(bounds, float)
     big = 2.0 * max(abs(x0), abs(x1), abs(y0), abs(y1)) + 0.01
-    cells = [box_cell((-big, -big, z0 - 0.01), (big, big, z0 + floor_z))]
-    zs = np.linspace(z0 + floor_z, z1 + 0.01, slabs + 1)
-    reach = big / np.cos(np.pi / sectors)
+    top = z0 + floor_z
+    zs = np.unique(np.clip(np.concatenate([[z0 - 0.01, top, z1 + 0.01], cuts]), z0 - 0.01, None))
+    zs = zs[zs <= z1 + 0.01]
+    cells = []
     for za, zb in itertools.pairwise(zs):
-        for k in range(sectors):
-            t0, t1 = 2 * np.pi * k / sectors, 2 * np.pi * (k + 1) / sectors
-            ring = [
-                (0.0, 0.0),
-                (reach * np.cos(t0), reach * np.sin(t0)),
-                (reach * np.cos(t1), reach * np.sin(t1)),
-            ]
-            pts = [(x, y, z) for x, y in ring for z in (za, zb)]
-            cells.append(trimesh.convex.convex_hull(np.array(pts)))
+        if zb <= top + 1e-9:
+            cells.append(box_cell((-big, -big, za), (big, big, zb)))
+        else:
+            cells += wedge_cells((0.0, 0.0, 0.0), 2, sectors, big, (za, zb))
     return cells
 
 
-def slab_cells(bounds: np.ndarray, axis: int, n: int) -> list[trimesh.Trimesh]:
-    """``n`` slabs across ``bounds`` along ``axis``."""
+def wedge_cells(
+    center: Sequence[float], axis: int, sectors: int, reach: float, span: tuple[float, float]
+) -> list[trimesh.Trimesh]:
+    """``sectors`` wedges about the line through ``center`` along ``axis`` (0, 1, 2),
+    covering the full turn out to ``reach``, between ``span`` along the axis."""
+    c = np.asarray(center, float)
+    u, v = [(1, 2), (2, 0), (0, 1)][axis]
+    far = reach / np.cos(np.pi / sectors)
+    cells = []
+    for k in range(sectors):
+        t0, t1 = 2 * np.pi * k / sectors, 2 * np.pi * (k + 1) / sectors
+        ring = [
+            (0.0, 0.0),
+            (far * np.cos(t0), far * np.sin(t0)),
+            (far * np.cos(t1), far * np.sin(t1)),
+        ]
+        pts = []
+        for a, b in ring:
+            for h in span:
+                q = c.copy()
+                q[u] += a
+                q[v] += b
+                q[axis] = h
+                pts.append(q)
+        cells.append(trimesh.convex.convex_hull(np.array(pts)))
+    return cells
+
+
+def slab_cells(bounds: np.ndarray, axis: int, cuts: Sequence[float]) -> list[trimesh.Trimesh]:
+    """Slabs across ``bounds`` along ``axis``, cut at ``cuts`` (coordinates on that axis)."""
     lo, hi = np.asarray(bounds, float)
     lo, hi = lo - 0.01, hi + 0.01
-    edges = np.linspace(lo[axis] + 0.01, hi[axis] - 0.01, n + 1)
-    edges[0], edges[-1] = lo[axis], hi[axis]
+    edges = np.unique(np.concatenate([[lo[axis], hi[axis]], np.clip(cuts, lo[axis], hi[axis])]))
     cells = []
     for a, b in itertools.pairwise(edges):
         c_lo, c_hi = lo.copy(), hi.copy()
@@ -107,12 +154,102 @@ def cell_hulls(mesh: trimesh.Trimesh, cells: Sequence[trimesh.Trimesh]) -> list[
     out = []
     for cell in cells:
         piece = trimesh.boolean.intersection([mesh, cell], engine="manifold", check_volume=False)
-        if len(piece.faces) == 0 or piece.volume < MIN_PIECE_VOLUME:
-            continue
-        for comp in piece.split(only_watertight=False):
-            if len(comp.vertices) >= 4 and comp.volume > MIN_PIECE_VOLUME:
-                out.append(comp.convex_hull)
+        with np.errstate(invalid="ignore", divide="ignore"):  # an empty piece's centroid
+            if len(piece.faces) == 0 or piece.volume < MIN_PIECE_VOLUME:
+                continue
+            for comp in piece.split(only_watertight=False):
+                if len(comp.vertices) >= 4 and comp.volume > MIN_PIECE_VOLUME:
+                    out.append(comp.convex_hull)
     return out
+
+
+# ----------------------------------------------------------------- CoACD
+@dataclass(frozen=True)
+class CoacdSettings:
+    """How imported meshes are decomposed by CoACD (Wei et al., SIGGRAPH 2022).
+
+    CoACD measures concavity in a frame where the longest extent of the mesh is 2, so
+    its ``threshold`` is relative; here it follows from an absolute ``target`` instead:
+    ``threshold = 2 target / longest extent`` of each connected component, clipped to
+    CoACD's range. The other fields are CoACD's own parameters.
+    """
+
+    target: float = 1.0e-3  #: concavity aimed at (m); the measured outside distance is larger
+    min_threshold: float = 0.01  #: CoACD's documented range is 0.01 ... 1
+    max_threshold: float = 1.0
+    resolution: int = 4000  #: surface samples of CoACD's concavity estimate (default 2000)
+    mcts_iterations: int = 100  #: tree-search iterations (default 150)
+    mcts_nodes: int = 20
+    mcts_max_depth: int = 3
+    preprocess_mode: str = "off"  #: loaded meshes are watertight: no remeshing
+    merge: bool = True
+    max_ch_vertex: int = 256
+    seed: int = 0  #: CoACD's random seed (same mesh -> same parts)
+
+    def threshold(self, mesh: trimesh.Trimesh) -> float:
+        longest = float(np.max(mesh.extents))
+        return float(np.clip(2.0 * self.target / longest, self.min_threshold, self.max_threshold))
+
+    def describe(self) -> str:
+        """The settings as ``key=value`` words, with CoACD's version: part of the cache key."""
+        words = [f"coacd={coacd_version()}"] + [f"{k}={v}" for k, v in asdict(self).items()]
+        return " ".join(words)
+
+
+COACD = CoacdSettings()
+
+
+def coacd_version() -> str:
+    try:
+        return importlib.metadata.version("coacd")
+    except importlib.metadata.PackageNotFoundError:
+        return "missing"
+
+
+def coacd(mesh: trimesh.Trimesh, settings: CoacdSettings = COACD) -> list[trimesh.Trimesh]:
+    """Convex parts of ``mesh`` by CoACD, one connected component at a time.
+
+    A component that is convex (hull volume within 0.1 % of its own) is its own hull;
+    the others go through CoACD with a threshold from ``settings.target``. Deterministic
+    (CoACD is seeded). Raises :class:`AssetError` if CoACD is missing or returns nothing.
+    """
+    try:
+        import coacd as coacd_lib
+    except ImportError as exc:
+        raise AssetError(f"CoACD is not installed ({exc}); pip install 'coacd'") from exc
+    from handsim.bullet import quiet_stdout
+
+    coacd_lib.set_log_level("error")
+    parts: list[trimesh.Trimesh] = []
+    for comp in mesh.split(only_watertight=False):
+        hull = comp.convex_hull
+        if hull.volume - comp.volume <= 1e-3 * hull.volume:
+            parts.append(hull)
+            continue
+        with quiet_stdout():
+            result = coacd_lib.run_coacd(
+                coacd_lib.Mesh(np.asarray(comp.vertices), np.asarray(comp.faces)),
+                threshold=settings.threshold(comp),
+                preprocess_mode=settings.preprocess_mode,
+                resolution=settings.resolution,
+                mcts_nodes=settings.mcts_nodes,
+                mcts_iterations=settings.mcts_iterations,
+                mcts_max_depth=settings.mcts_max_depth,
+                merge=settings.merge,
+                max_ch_vertex=settings.max_ch_vertex,
+                seed=settings.seed,
+            )
+        if not result:
+            raise AssetError(f"CoACD returned no part for a component of {len(comp.faces)} faces")
+        parts += [trimesh.Trimesh(v, f).convex_hull for v, f in result]
+    if not parts:
+        raise AssetError("CoACD produced no convex hull")
+    return parts
+
+
+def method_key(method: str) -> str:
+    """Short hash of a method description: the second half of a cache file's name."""
+    return hashlib.sha256(method.encode()).hexdigest()[:12]
 
 
 # ----------------------------------------------------------------- V-HACD
@@ -138,16 +275,180 @@ def vhacd(
     return parts
 
 
+# ----------------------------------------------------------------- fidelity
+@dataclass(frozen=True)
+class FidelitySettings:
+    """Sampling of :func:`fidelity` (SI units)."""
+
+    spacing: float = 1.5e-3  #: one surface sample per spacing^2 of area (m)
+    min_samples: int = 4000  #: per surface, at least
+    max_samples: int = 80_000  #: per surface, at most (the spacing grows beyond)
+    volume_samples: int = 2000  #: points inside the parts (a covered cavity's far inside)
+    near: float = 1.0e-5  #: points nearer than this (m) by a first guess skip certification
+    seed: int = 0
+
+
+FIDELITY = FidelitySettings()
+
+
+@dataclass(frozen=True)
+class DecompositionFidelity:
+    """How well a decomposition's union of convex parts matches its mesh.
+
+    ``outside_mm``: how far any part stands outside the mesh (the one-sided Hausdorff
+    distance from the union to the mesh); ``missing_mm``: how far the mesh's surface is
+    outside the union (material the decomposition lost); ``volume_ratio``: union volume
+    over mesh volume; ``n_parts``: convex parts.
+    """
+
+    outside_mm: float
+    missing_mm: float
+    volume_ratio: float
+    n_parts: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+    def header(self) -> list[str]:
+        """``key value`` lines for a parts OBJ's header (:func:`read_fidelity` reads them)."""
+        return [
+            f"outside_mm {self.outside_mm:.3f}",
+            f"missing_mm {self.missing_mm:.3f}",
+            f"volume_ratio {self.volume_ratio:.4f}",
+            f"parts {self.n_parts}",
+        ]
+
+
+def fidelity(
+    obj: GraspObject,
+    parts: Sequence[trimesh.Trimesh] | None = None,
+    settings: FidelitySettings = FIDELITY,
+) -> DecompositionFidelity:
+    """Measure ``parts`` (default: ``obj.convex_parts``) against ``obj.mesh``.
+
+    Outside: the mesh's exact signed distance (``obj.signed_distance(..., exact=True)``)
+    at dense samples of the union's surface (where the parts' surfaces can stand
+    farthest out), the union's and parts' vertices, and points inside the parts (a part
+    covering a cavity stands out farthest inside it); the maximum, clipped at 0.
+    Missing: the exact signed distance to the union at samples and vertices of the mesh
+    surface, clipped at 0. The union is manifold3d's boolean union of the parts. Sampled
+    maxima are lower bounds of the true ones, short by about the sample spacing times
+    the slope of the distance there; points a first guess places within
+    ``settings.near`` of the surface are taken at that guess (error <= ``near``).
+    """
+    parts = list(obj.convex_parts if parts is None else parts)
+    if not parts:
+        raise HandsimError("parts must hold at least one convex part, got none")
+    rng = np.random.default_rng(settings.seed)
+    solids = [p for p in parts if len(p.faces) >= 4 and abs(p.volume) > 1e-15]
+    union = (
+        solids[0].convex_hull
+        if len(solids) == 1
+        else trimesh.boolean.union(solids, engine="manifold", check_volume=False)
+    )
+    probes = [
+        _surface_samples(union, settings, rng),
+        np.asarray(union.vertices),
+        *[np.asarray(p.vertices) for p in parts],
+        _volume_samples(solids, settings.volume_samples, rng),
+    ]
+    outside = _signed_distance(obj.exact_query, np.vstack(probes), settings.near, obj)
+    from handsim.objects.queries import MeshQuery
+
+    surface = np.vstack([_surface_samples(obj.mesh, settings, rng), obj.mesh.vertices])
+    with np.errstate(invalid="ignore", divide="ignore"):  # the union's zero-length edges
+        union_query = MeshQuery(union)
+    missing = _signed_distance(union_query, surface, settings.near)
+    return DecompositionFidelity(
+        outside_mm=round(max(0.0, float(outside.max())) * 1e3, 4),
+        missing_mm=round(max(0.0, float(missing.max())) * 1e3, 4),
+        volume_ratio=round(float(union.volume) / obj.volume, 5),
+        n_parts=len(parts),
+    )
+
+
+def read_fidelity(path: Path) -> DecompositionFidelity | None:
+    """The fidelity recorded in a parts OBJ's header, or None if it records none."""
+    head = read_header(path)
+    try:
+        return DecompositionFidelity(
+            outside_mm=float(head["outside_mm"]),
+            missing_mm=float(head["missing_mm"]),
+            volume_ratio=float(head["volume_ratio"]),
+            n_parts=int(head["parts"]),
+        )
+    except (KeyError, ValueError):
+        return None
+
+
+def _surface_samples(
+    mesh: trimesh.Trimesh, settings: FidelitySettings, rng: np.random.Generator
+) -> np.ndarray:
+    n = int(np.clip(mesh.area / settings.spacing**2, settings.min_samples, settings.max_samples))
+    points, _ = trimesh.sample.sample_surface(mesh, n, seed=rng)
+    return np.asarray(points)
+
+
+def _volume_samples(
+    parts: Sequence[trimesh.Trimesh], n: int, rng: np.random.Generator
+) -> np.ndarray:
+    """``n`` points uniform in the convex ``parts`` (by volume; overlaps count twice):
+    each part is a fan of tetrahedra from its centroid to its faces."""
+    if n <= 0 or not parts:
+        return np.empty((0, 3))
+    tets = [
+        np.concatenate(
+            [np.broadcast_to(p.centroid, (len(p.faces), 1, 3)), p.vertices[p.faces]], axis=1
+        )
+        for p in parts
+    ]
+    tet = np.concatenate(tets)  # (t, 4, 3)
+    e = tet[:, 1:] - tet[:, :1]
+    vol = np.abs(np.linalg.det(e)) / 6.0
+    pick = rng.choice(len(tet), size=n, p=vol / vol.sum())
+    # uniform barycentric coordinates in a tetrahedron: sorted uniforms' gaps (Dirichlet 1)
+    u = np.sort(rng.random((n, 3)), axis=1)
+    w = np.diff(np.concatenate([np.zeros((n, 1)), u, np.ones((n, 1))], axis=1), axis=1)
+    return np.einsum("nk,nkj->nj", w, tet[pick])
+
+
+def _signed_distance(query, points: np.ndarray, near: float, obj=None) -> np.ndarray:
+    """Exact signed distances of ``points`` to ``query``'s mesh (positive outside).
+
+    A first uncertified guess (4 candidate triangles) is an upper bound of the unsigned
+    distance: points it puts within ``near`` keep it; the rest get the certified exact
+    distance (``obj.signed_distance(exact=True)`` when an object is given).
+    """
+    _, guess, _, _ = query.query(points, certify=False, k=4)
+    far = np.abs(guess) > near
+    if far.any():
+        exact = (
+            obj.signed_distance(points[far], exact=True)
+            if obj is not None
+            else query.query(points[far])[1]
+        )
+        guess = guess.copy()
+        guess[far] = exact
+    return guess
+
+
 # ----------------------------------------------------------------- OBJ files
 def write_parts_obj(
     parts: Sequence[trimesh.Trimesh], path: Path, header: Sequence[str] = ()
 ) -> Path:
-    """Write convex ``parts`` as one OBJ, one ``o hull_<k>`` group per hull."""
+    """Write convex ``parts`` as one OBJ, one ``o hull_<k>`` group per hull.
+
+    The file holds 9 significant digits; each part is written as the convex hull of
+    its vertices rounded to them, so that it reads back exactly and convex (the hull of
+    the unrounded vertices can have faces that rounding bends by a nanometre).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     lines = [f"# {h}" for h in header]
     base = 1
     for k, part in enumerate(parts):
+        rounded = np.array([float(f"{c:.9g}") for c in np.ravel(part.vertices)])
+        part = trimesh.convex.convex_hull(rounded.reshape(-1, 3))
         lines.append(f"o hull_{k}")
         lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in part.vertices]
         lines += [f"f {a + base} {b + base} {c + base}" for a, b, c in part.faces]

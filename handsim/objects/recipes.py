@@ -265,7 +265,8 @@ def bottle(
     The body is a rounded cylinder up to 70 % of the height below the cap, a
     shoulder tapers to a neck of ``neck_ratio`` times the body radius; the cap
     occupies the top ``cap_frac`` of the height. Scaled to ``width_x`` x ``width_y``.
-    Body and cap are each convex.
+    The convex parts are the body below the neck, the neck and the cap (one hull of
+    the whole body would fill the corner between shoulder and neck).
     """
     r = 0.5
     h_cap = cap_frac * height
@@ -285,7 +286,14 @@ def bottle(
         (0.0, height),
     ]
     scale = np.diag([width_x, width_y, 1.0, 1.0])
-    return composite([revolve(prof), revolve(cap)]).transformed(scale)
+    body, top = revolve(prof), revolve(cap)
+
+    def parts() -> list[trimesh.Trimesh]:
+        from handsim.objects.decompose import cell_hulls, slab_cells
+
+        return [*cell_hulls(body, slab_cells(body.bounds, 2, [0.95 * h_body])), top.convex_hull]
+
+    return Built(union([body, top]), parts).transformed(scale)
 
 
 def vessel_handle(attach_x: float, z_lo: float, z_hi: float, reach: float, bar: float) -> Built:
@@ -307,24 +315,44 @@ def vessel_handle(attach_x: float, z_lo: float, z_hi: float, reach: float, bar: 
     return intersection(torus, keep)
 
 
-def _vessel(wall: trimesh.Trimesh, floor_z: float, slabs: int, handle=None) -> Built:
-    """A vessel whose convex parts are polar wedges of the wall (and z-slabs of a handle)."""
+def _vessel(
+    wall: trimesh.Trimesh,
+    floor_z: float,
+    handle: trimesh.Trimesh | None = None,
+    handle_center: Sequence[float] = (0.0, 0.0, 0.0),
+) -> Built:
+    """A vessel whose convex parts are polar wedges of the wall and of a handle.
+
+    The wall is cut at the heights of its profile's rows (between two of them every
+    profile segment is straight, so a wedge's hull adds only the chord of its arc) and
+    into :data:`SECTORS` wedges about z; the solid floor below ``floor_z`` into whole
+    discs. A D handle is cut into :data:`HANDLE_SECTORS` wedges about the y-parallel
+    axis through ``handle_center``, the centre of its loop.
+    """
     pieces = [wall] + ([handle] if handle is not None else [])
     mesh = union(pieces) if handle is not None else wall
 
     def parts() -> list[trimesh.Trimesh]:
-        from handsim.objects.decompose import cell_hulls, polar_cells, slab_cells
+        from handsim.objects.decompose import cell_hulls, levels, polar_cells, wedge_cells
 
-        out = cell_hulls(wall, polar_cells(wall.bounds, SECTORS, floor_z, slabs))
+        out = cell_hulls(wall, polar_cells(wall.bounds, SECTORS, levels(wall), floor_z))
         if handle is not None:
-            out += cell_hulls(handle, slab_cells(handle.bounds, axis=2, n=10))
+            reach = float(np.linalg.norm(handle.extents)) + 0.01
+            lo, hi = handle.bounds[:, 1] + (-0.01, 0.01)
+            cells = wedge_cells(handle_center, 1, HANDLE_SECTORS, reach, (lo, hi))
+            out += cell_hulls(handle, cells)
         return out
 
     return Built(mesh, parts)
 
 
-#: Wedges around the axis for vessel decompositions (sagitta < 1 % of the radius).
+#: Wedges around the axis for vessel walls: the hull of a wedge of an inner wall of
+#: radius r stands at most r (1 - cos(pi / SECTORS)) into the cavity (1.1 mm at the
+#: plate's 125 mm).
 SECTORS = 24
+
+#: Wedges around a D handle's loop (10 degrees each).
+HANDLE_SECTORS = 36
 
 
 def mug(diameter: float, height: float) -> Built:
@@ -332,7 +360,7 @@ def mug(diameter: float, height: float) -> Built:
     r = diameter / 2
     cup = shell([(0.0, 0.0), (r, 0.0), (r, height)], wall=0.004, bottom=0.006)
     handle = vessel_handle(r - 0.002, 0.18 * height, 0.82 * height, reach=0.030, bar=0.010)
-    return _vessel(cup, 0.006, 2, handle)
+    return _vessel(cup, 0.006, handle, (r - 0.002, 0.0, 0.5 * height))
 
 
 def pitcher(diameter: float, height: float) -> Built:
@@ -341,7 +369,7 @@ def pitcher(diameter: float, height: float) -> Built:
     prof = [(0.0, 0.0), (0.92 * r, 0.0), (r, 0.05 * height), (r, 0.8 * height), (0.9 * r, height)]
     jug = shell(prof, wall=0.003, bottom=0.004)
     handle = vessel_handle(0.9 * r, 0.3 * height, 0.92 * height, reach=0.045, bar=0.018)
-    return _vessel(jug, 0.004, 5, handle)
+    return _vessel(jug, 0.004, handle, (0.9 * r, 0.0, 0.61 * height))
 
 
 def bowl(diameter: float, height: float) -> Built:
@@ -352,7 +380,7 @@ def bowl(diameter: float, height: float) -> Built:
         prof.append(
             (0.4 * r + 0.6 * r * np.sin(s * np.pi / 2), height * (1 - np.cos(s * np.pi / 2)))
         )
-    return _vessel(shell(prof, wall=0.004, bottom=0.004), 0.004, 6)
+    return _vessel(shell(prof, wall=0.004, bottom=0.004), 0.004)
 
 
 def plate(diameter: float, height: float) -> Built:
@@ -361,7 +389,7 @@ def plate(diameter: float, height: float) -> Built:
     prof = [(0.0, 0.0), (0.6 * r, 0.0)]
     for s in np.linspace(0, 1, 6)[1:]:
         prof.append((0.6 * r + 0.4 * r * s, height * s**1.5))
-    return _vessel(shell(prof, wall=0.004, bottom=0.004), 0.004, 4)
+    return _vessel(shell(prof, wall=0.004, bottom=0.004), 0.004)
 
 
 def marker(diameter: float, length: float, tip_frac: float = 0.12) -> Built:

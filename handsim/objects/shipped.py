@@ -79,9 +79,11 @@ def build(root: Path | None = None) -> list[Path]:
     """Rebuild every catalogue mesh from its recipe and its decomposition.
 
     Writes ``meshes/<ycb_id>.npz`` and ``cache/<ycb_id>.obj`` under ``root`` (default:
-    the shipped ``objects/`` folder). Needs manifold3d (the recipes' booleans).
+    the shipped ``objects/`` folder); each decomposition's header records its
+    :func:`decompose.fidelity`. Needs manifold3d (the recipes' booleans).
     """
     from handsim.objects import recipes
+    from handsim.objects.core import GraspObject
 
     written = []
     for entry in catalogue.entries():
@@ -91,10 +93,12 @@ def build(root: Path | None = None) -> list[Path]:
         mesh.apply_transform(centre)
         parts = built.transformed(centre).parts()
         written.append(write_mesh(mesh, mesh_file(entry.ycb_id, root)))
+        obj = GraspObject(name=entry.key, spec=entry.spec, mesh=mesh, mass=entry.mass)
         header = [
             f"mesh_sha256 {decompose.mesh_hash(mesh)}",
             "method recipe",
             f"object {entry.ycb_id}",
+            *decompose.fidelity(obj, parts).header(),
         ]
         written.append(
             decompose.write_parts_obj(parts, decomposition_file(entry.ycb_id, root), header)
