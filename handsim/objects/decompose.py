@@ -290,6 +290,10 @@ class FidelitySettings:
 
 FIDELITY = FidelitySettings()
 
+#: A mesh sample whose outward side is still inside the mesh this far out (m) lies on an
+#: internal wall, not on the solid's surface.
+WALL_PROBE = 5e-5
+
 
 @dataclass(frozen=True)
 class DecompositionFidelity:
@@ -329,12 +333,16 @@ def fidelity(
     Outside: the mesh's exact signed distance (``obj.signed_distance(..., exact=True)``)
     at dense samples of the union's surface (where the parts' surfaces can stand
     farthest out), the union's and parts' vertices, and points inside the parts (a part
-    covering a cavity stands out farthest inside it); the maximum, clipped at 0.
-    Missing: the exact signed distance to the union at samples and vertices of the mesh
-    surface, clipped at 0. The union is manifold3d's boolean union of the parts. Sampled
-    maxima are lower bounds of the true ones, short by about the sample spacing times
-    the slope of the distance there; points a first guess places within
-    ``settings.near`` of the surface are taken at that guess (error <= ``near``).
+    covering a cavity stands out farthest inside it): the largest distance among the
+    points outside the mesh. Missing: the exact distance to the union at samples and
+    vertices of the mesh surface: the largest among the samples outside the union (and
+    on the solid's surface, not on a wall inside it). Inside or outside is decided by
+    the generalised winding number (:func:`winding_number`), not by the sign of the
+    closest point, which touching or overlapping shells fool. The union is
+    manifold3d's boolean union of the parts. Sampled maxima are lower bounds of the
+    true ones, short by about the sample spacing times the slope of the distance there;
+    points a first guess places within ``settings.near`` of the surface are taken at
+    that guess (error <= ``near``).
     """
     parts = list(obj.convex_parts if parts is None else parts)
     if not parts:
@@ -352,16 +360,30 @@ def fidelity(
         *[np.asarray(p.vertices) for p in parts],
         _volume_samples(solids, settings.volume_samples, rng),
     ]
-    outside = _signed_distance(obj.exact_query, np.vstack(probes), settings.near, obj)
+    points = np.vstack(probes)
+    d_out = _signed_distance(obj.exact_query, points, settings.near, obj)
+    outside = _largest_outside(
+        d_out, settings.near, lambda i: winding_number(obj.mesh, points[i]) < 0.5
+    )
     from handsim.objects.queries import MeshQuery
 
-    surface = np.vstack([_surface_samples(obj.mesh, settings, rng), obj.mesh.vertices])
+    surface, normals = _surface_samples(obj.mesh, settings, rng, with_normals=True)
+    surface = np.vstack([surface, obj.mesh.vertices])
+    normals = np.vstack([normals, obj.mesh.vertex_normals])
     with np.errstate(invalid="ignore", divide="ignore"):  # the union's zero-length edges
         union_query = MeshQuery(union)
-    missing = _signed_distance(union_query, surface, settings.near)
+    d_miss = _signed_distance(union_query, surface, settings.near)
+
+    def lost(i: np.ndarray) -> np.ndarray:
+        """Outside the union, and on the solid's surface (not on a wall inside it)."""
+        off = winding_number(union, surface[i]) < 0.5
+        probe = surface[i] + WALL_PROBE * normals[i]
+        return off & (winding_number(obj.mesh, probe) < 0.5)
+
+    missing = _largest_outside(d_miss, settings.near, lost)
     return DecompositionFidelity(
-        outside_mm=round(max(0.0, float(outside.max())) * 1e3, 4),
-        missing_mm=round(max(0.0, float(missing.max())) * 1e3, 4),
+        outside_mm=round(outside * 1e3, 4),
+        missing_mm=round(missing * 1e3, 4),
         volume_ratio=round(float(union.volume) / obj.volume, 5),
         n_parts=len(parts),
     )
@@ -382,10 +404,15 @@ def read_fidelity(path: Path) -> DecompositionFidelity | None:
 
 
 def _surface_samples(
-    mesh: trimesh.Trimesh, settings: FidelitySettings, rng: np.random.Generator
-) -> np.ndarray:
+    mesh: trimesh.Trimesh,
+    settings: FidelitySettings,
+    rng: np.random.Generator,
+    with_normals: bool = False,
+):
     n = int(np.clip(mesh.area / settings.spacing**2, settings.min_samples, settings.max_samples))
-    points, _ = trimesh.sample.sample_surface(mesh, n, seed=rng)
+    points, faces = trimesh.sample.sample_surface(mesh, n, seed=rng)
+    if with_normals:
+        return np.asarray(points), np.asarray(mesh.face_normals[faces])
     return np.asarray(points)
 
 
@@ -410,6 +437,48 @@ def _volume_samples(
     u = np.sort(rng.random((n, 3)), axis=1)
     w = np.diff(np.concatenate([np.zeros((n, 1)), u, np.ones((n, 1))], axis=1), axis=1)
     return np.einsum("nk,nkj->nj", w, tet[pick])
+
+
+def winding_number(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number (n,) of ``points`` : (n, 3) with respect to ``mesh``
+    (libigl's exact one, Jacobson et al. 2013).
+
+    About 1 inside and 0 outside a consistently wound closed mesh, and right where
+    the pseudonormal sign of a closest point is not: beside the coincident faces of
+    shells that touch (manifold3d keeps touching solids apart by a zero-thickness gap)
+    or overlap (2 inside both).
+    """
+    import igl
+
+    return np.asarray(
+        igl.winding_number(
+            np.ascontiguousarray(mesh.vertices, dtype=float),
+            np.ascontiguousarray(mesh.faces, dtype=np.int64),
+            np.ascontiguousarray(np.asarray(points, float).reshape(-1, 3)),
+        ),
+        dtype=float,
+    )
+
+
+def _largest_outside(d: np.ndarray, near: float, outside, batch: int = 1024) -> float:
+    """The largest ``|d|`` (m) among the points ``outside(indices) -> (k,) bool`` accepts.
+
+    ``d`` are exact signed distances; their magnitudes are right, their pseudonormal
+    signs are not always (see :func:`winding_number`), so the sign is decided by
+    ``outside``, trying the farthest points first in batches, until one is accepted.
+    Points within ``near`` keep their guessed sign (they change the answer by at most
+    ``near``).
+    """
+    mag = np.abs(d)
+    far = np.nonzero(mag > near)[0]
+    order = far[np.argsort(-mag[far])]
+    for start in range(0, len(order), batch):
+        idx = order[start : start + batch]
+        ok = np.asarray(outside(idx), dtype=bool)
+        if ok.any():
+            return float(mag[idx[ok]].max())
+    close = d[mag <= near]
+    return float(max(0.0, close.max())) if len(close) else 0.0
 
 
 def _signed_distance(query, points: np.ndarray, near: float, obj=None) -> np.ndarray:
