@@ -9,16 +9,13 @@ itself, and the simulator (handsim.sim) re-targets each DIP from its measured PI
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
 
 from handsim.hand import Hand
+from handsim.quiet import quiet_stdout
 from handsim.rotations import matrix_to_quat_xyzw
 
 
@@ -30,33 +27,6 @@ class BulletHand:
     body: int
     joint_index: dict[str, int]  # revolute joint name -> PyBullet joint index
     link_index: dict[str, int]  # link name -> PyBullet link index (-1 = palm/base)
-
-
-@contextlib.contextmanager
-def quiet_stdout(enabled: bool = True) -> Iterator[None]:
-    """Silence the C-level standard output (file descriptor 1) inside the block.
-
-    PyBullet's C code prints with printf: V-HACD its progress, URDF_MERGE_FIXED_LINKS
-    one "processing"/"merge" line per link. This keeps them out of the CLI's tables.
-    """
-    if not enabled:
-        yield
-        return
-    sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no file descriptor 1 (embedded interpreters)
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            try:
-                yield
-            finally:
-                os.dup2(saved, 1)
-    finally:
-        os.close(saved)
 
 
 def load_hand_body(

@@ -1,19 +1,25 @@
-"""Building annotated-grasp datasets (the energy planner's training data): a planner's
-grasps, optionally kept only when they hold in physics. Composition layer: it plans
-(planners, via handsim.pipeline) and simulates (handsim.sim)."""
+"""Building datasets from planned and simulated grasps: annotated grasps (the energy
+planner's training data), optionally kept only when they hold in physics, and the
+robustness table (features and strict verdicts, handsim.robustness's training data).
+Composition layer: it plans (planners, via handsim.pipeline) and simulates
+(handsim.sim)."""
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import as_completed
 from typing import Any
 
-from handsim import pipeline
+from handsim import pipeline, robustness
+from handsim.bench.executor import PRELOAD
 from handsim.errors import HandsimError
-from handsim.hand import KEYPOINT_NAMES
+from handsim.hand import KEYPOINT_NAMES, load_hand
 from handsim.objects import load
+from handsim.pool import process_pool
 from handsim.sim.validate import validate as sim_validate
 from planners.dataset import AnnotatedGrasp, record_from_grasp
 
@@ -98,3 +104,66 @@ def build(
             progress(spec, kept, len(grasps))
         log.info("dataset: %s: kept %d of %d grasps", spec, kept, len(grasps))
     return records
+
+
+def robustness_rows(
+    hand_name: str,
+    spec: str,
+    planner: str = "synergy",
+    budget: int = 8,
+    seed: int = 0,
+    planner_params: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
+    """One object's rows of the robustness table: ``budget`` grasps planned by
+    ``planner`` (ranked by the planner itself), each with its
+    :func:`handsim.robustness.grasp_features` and its strict ``disturb`` verdict."""
+    hand = load_hand(hand_name)
+    obj = load(spec)
+    p = pipeline.get(planner, **(planner_params or {}))
+    try:
+        grasps = list(p.plan(hand, obj, budget, seed))
+    except HandsimError as exc:  # one bad object must not end the build
+        log.warning("robustness: %s: planner failed: %s", spec, exc)
+        return []
+    edges = robustness.sharp_edges(obj.mesh)
+    rows = []
+    for rank, g in enumerate(grasps):
+        if g.metrics is None or g.contacts is None or g.contacts.n == 0:
+            continue
+        res = sim_validate(hand, obj, g, protocol="disturb", seed=0)
+        row: dict[str, Any] = {"planner": planner, "hand": hand_name, "object": spec}
+        row.update({"seed": seed, "rank": rank})
+        row.update({k: round(v, 6) for k, v in robustness.grasp_features(g, obj, edges).items()})
+        row["held"] = int(bool(res.success))
+        row["max_disp_mm"] = round(max(res.displacement_mm.values(), default=math.nan), 2)
+        row["max_rot_deg"] = round(max(res.rotation_deg.values(), default=math.nan), 2)
+        rows.append(row)
+    return rows
+
+
+def robustness_table(
+    hand_name: str,
+    objects: Sequence[str],
+    seeds: Sequence[int],
+    planner: str = "synergy",
+    budget: int = 8,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """:func:`robustness_rows` of every object and seed, in that order whatever the
+    number of worker processes; ``progress(done, total)`` per task."""
+    tasks = [(hand_name, spec, planner, budget, s) for spec in objects for s in seeds]
+    results: list[list[dict[str, Any]]] = [[] for _ in tasks]
+    if workers <= 1:
+        for i, task in enumerate(tasks):
+            results[i] = robustness_rows(*task)
+            if progress is not None:
+                progress(i + 1, len(tasks))
+    else:
+        with process_pool(workers, PRELOAD) as ex:
+            futures = {ex.submit(robustness_rows, *task): i for i, task in enumerate(tasks)}
+            for done, fut in enumerate(as_completed(futures), 1):
+                results[futures[fut]] = fut.result()
+                if progress is not None:
+                    progress(done, len(tasks))
+    return [row for rows in results for row in rows]

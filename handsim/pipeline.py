@@ -6,7 +6,8 @@ planner for ``budget`` candidates, validates the force-closure ones in PyBullet,
 first, until ``n_grasps`` hold or the budget is spent, attaches each verdict
 (``Grasp.sim``) and returns the grasps that held first. :func:`get` builds a planner
 by name, ``"<planner>-physics"`` giving the wrapped one (``synergy-physics``,
-``anneal-physics``, ``energy-physics``).
+``anneal-physics``, ``energy-physics``). :class:`PredictorRanked` ranks any planner's
+candidates by the robustness predictor instead (``"<planner>-ranked"``): no physics.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import logging
 from typing import Any
 
 import planners
+from handsim import robustness
 from handsim.errors import HandsimError
 from handsim.grasp import Grasp, PlanResult
 from handsim.sim.config import SimConfig
@@ -25,6 +27,8 @@ log = logging.getLogger(__name__)
 
 #: Suffix of a registry name that wraps the planner in :class:`PhysicsRanked`.
 PHYSICS_SUFFIX = "-physics"
+#: Suffix of a registry name that wraps the planner in :class:`PredictorRanked`.
+RANKED_SUFFIX = "-ranked"
 
 
 class PhysicsRanked:
@@ -104,16 +108,65 @@ def physics_rank(
     return held + failed + rest + others
 
 
+class PredictorRanked:
+    """``planner`` ranked by the robustness predictor (:mod:`handsim.robustness`):
+    ``budget`` candidates asked of the planner, the force-closure ones ordered by the
+    predicted probability of holding, the others after them in the planner's order.
+    No simulation: a few milliseconds per candidate on top of planning them.
+
+    model : a :class:`handsim.robustness.RobustnessModel`, or None for the one fitted
+        to the shipped table of the hand being planned for.
+    """
+
+    def __init__(self, planner, budget: int = 8, model=None):
+        self.planner = planner
+        self.budget = budget
+        self.model = model
+
+    @property
+    def name(self) -> str:
+        return f"{self.planner.name}{RANKED_SUFFIX}"
+
+    def get_params(self) -> dict[str, Any]:
+        return {**self.planner.get_params(), "rank_budget": self.budget}
+
+    def check_params(self) -> None:
+        self.planner.check_params()
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise HandsimError(f"rank_budget must be a positive integer, got {self.budget!r}")
+
+    def plan(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
+        n_grasps = check_n_grasps(n_grasps)
+        self.check_params()
+        found = self.planner.plan(hand, obj, max(n_grasps, self.budget), seed)
+        model = self.model or robustness.default_model(hand.name)
+        closed = [g for g in found if g.metrics is not None and g.metrics.force_closure]
+        scorable = [g for g in closed if g.contacts is not None and g.contacts.n > 0]
+        others = [g for g in found if not any(g is c for c in scorable)]
+        probs = model.score(scorable, obj) if scorable else []
+        order = sorted(range(len(scorable)), key=lambda i: -probs[i])  # stable on ties
+        ranked = ([scorable[i] for i in order] + others)[:n_grasps]
+        reason = found.reason if not ranked or len(ranked) < n_grasps else ""
+        return PlanResult(tuple(ranked), reason, found.stats)
+
+
 def available() -> list[str]:
-    """Planner names :func:`get` builds: the registry's, and each with ``-physics``."""
+    """Planner names :func:`get` builds: the registry's, and each with ``-physics``
+    and ``-ranked``."""
     names = planners.available()
-    return names + [f"{n}{PHYSICS_SUFFIX}" for n in names]
+    return names + [f"{n}{PHYSICS_SUFFIX}" for n in names] + [f"{n}{RANKED_SUFFIX}" for n in names]
 
 
 def get(name: str, sim: SimConfig | None = None, **params: Any):
     """A planner by name, parameters checked; ``"<name>-physics"`` wraps it in
     :class:`PhysicsRanked`, which also takes ``physics_protocol`` ("disturb"),
-    ``physics_budget`` (8) and the ``sim`` config of its validation."""
+    ``physics_budget`` (8) and the ``sim`` config of its validation;
+    ``"<name>-ranked"`` in :class:`PredictorRanked`, which takes ``rank_budget`` (8)."""
+    if name.endswith(RANKED_SUFFIX):
+        budget = params.pop("rank_budget", 8)
+        wrapped = PredictorRanked(planners.get(name[: -len(RANKED_SUFFIX)], **params), budget)
+        wrapped.check_params()
+        return wrapped
     if not name.endswith(PHYSICS_SUFFIX):
         return planners.get(name, **params)
     protocol = params.pop("physics_protocol", "disturb")

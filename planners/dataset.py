@@ -168,6 +168,15 @@ def catalogue_specs() -> list[str]:
     return [e.spec for e in catalogue.entries()]
 
 
+def imported_specs() -> list[str]:
+    """20 objects of pybullet_data that no planner was tuned on, chosen without
+    looking at results: the duck, the teddy bear, the mug and the first 17 of the
+    procedurally generated ``random_urdfs`` (000-016)."""
+    return ["pybullet:duck", "pybullet:teddy", "pybullet:mug"] + [
+        f"pybullet:random/{i:03d}" for i in range(17)
+    ]
+
+
 # ---------------------------------------------------------------------- building
 def record_from_grasp(grasp, spec: str, source: dict[str, Any] | None = None) -> AnnotatedGrasp:
     """An annotated grasp from a planned :class:`handsim.grasp.Grasp`.

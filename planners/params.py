@@ -21,8 +21,9 @@ from handsim.errors import HandsimError
 class Rule:
     """What values a parameter takes.
 
-    kind : "int", "float", "choice", "str", "bool", "ints" (a list of integers) or
-        "any" (checked by the planner itself).
+    kind : "int", "float", "choice", "str", "bool", "ints" (a list of integers),
+        "range" (two finite numbers, the first not above the second, both within
+        ``low`` and ``high``) or "any" (checked by the planner itself).
     low, high : inclusive bounds of a number (``low_open``: low itself excluded).
     choices : the allowed values of a "choice".
     optional : None is allowed too.
@@ -53,6 +54,11 @@ class Rule:
                 text = what + unit
         elif self.kind == "ints":
             text = "a list of integers"
+        elif self.kind == "range":
+            text = "two numbers [low, high] with low <= high"
+            if self.low is not None and self.high is not None:
+                text += f", from {self.low:g} to {self.high:g}"
+            text += unit
         elif self.kind == "bool":
             text = "true or false"
         elif self.kind == "str":
@@ -76,6 +82,11 @@ class Rule:
             return isinstance(value, list | tuple) and all(
                 isinstance(v, int | np.integer) and not isinstance(v, bool) for v in value
             )
+        if self.kind == "range":
+            if not (isinstance(value, list | tuple) and len(value) == 2):
+                return False
+            number = Rule("float", self.low, self.high)
+            return all(number.ok(v) for v in value) and float(value[0]) <= float(value[1])
         if isinstance(value, bool | np.bool_):
             return False
         if self.kind == "int" and not isinstance(value, int | np.integer):

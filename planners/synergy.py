@@ -108,6 +108,11 @@ class SynergyPlanner(ClosingPlanner):
         hand and get a quarter of random orientations with the palm centre on a ray
         from the object's centre instead.
     straddle_share : that share of the candidates.
+    oblique_share, oblique_deg : that share of the wraps around a long axis lay the
+        axis obliquely across the palm, at an angle drawn uniformly from
+        ``oblique_deg`` (deg) from the knuckle line, running from the index side
+        toward the hypothenar (as a human power grasp holds a can); the others lay it
+        along the knuckles.
     """
 
     name = "synergy"
@@ -126,6 +131,8 @@ class SynergyPlanner(ClosingPlanner):
         "wrap_elongation": Float(1.0),
         "straddle_min_width": Float(0.0, unit="m"),
         "straddle_share": Float(0.0, 1.0),
+        "oblique_share": Float(0.0, 1.0),
+        "oblique_deg": Rule("range", 0.0, 90.0, unit="deg"),
     }
 
     def __init__(
@@ -145,6 +152,8 @@ class SynergyPlanner(ClosingPlanner):
         wrap_elongation: float = 1.2,
         straddle_min_width: float = 0.045,
         straddle_share: float = 0.375,
+        oblique_share: float = 0.0,
+        oblique_deg: tuple[float, float] = (30.0, 60.0),
     ):
         self.k = k
         self.basis = basis
@@ -160,6 +169,8 @@ class SynergyPlanner(ClosingPlanner):
         self.wrap_elongation = wrap_elongation
         self.straddle_min_width = straddle_min_width
         self.straddle_share = straddle_share
+        self.oblique_share = oblique_share
+        self.oblique_deg = tuple(oblique_deg)
 
     # ------------------------------------------------------------------ stage 1
     def _candidates(self, hand, obj, rng: np.random.Generator, q_open: np.ndarray):
@@ -184,7 +195,11 @@ class SynergyPlanner(ClosingPlanner):
             theta = rng.uniform(0, 2 * np.pi)
             if kind != "oblate":  # prolate or round: wrap around the longest axis
                 u = np.cos(theta) * axes[:, 1] + np.sin(theta) * axes[:, 2]
-                hint = axes[:, 0] * rng.choice([-1.0, 1.0])  # knuckles along the long axis
+                a = axes[:, 0] * rng.choice([-1.0, 1.0])  # knuckles along the long axis
+                phi = 0.0
+                if rng.random() < self.oblique_share:  # the axis across the palm
+                    phi = -np.radians(rng.uniform(*self.oblique_deg))
+                hint = np.cos(phi) * a - np.sin(phi) * np.cross(u, a)
                 centre = axes[:, 0] * rng.uniform(-0.3, 0.3) * extents[0]
             else:  # oblate: palm at the rim, fingers across the thickness
                 u = np.cos(theta) * axes[:, 0] + np.sin(theta) * axes[:, 1]

@@ -15,6 +15,9 @@ import re
 from pathlib import Path
 from typing import Any
 
+from handsim.bench.executor import PRELOAD
+from handsim.pool import process_pool
+
 log = logging.getLogger(__name__)
 
 DEMOS_DIR = "demos"
@@ -80,18 +83,13 @@ def render_one(out_dir: str, row: dict[str, Any], scale: float, protocol: str) -
 
 def write_demos(out_dir: Path, rows: list[dict[str, Any]], config, workers: int = 1) -> list[Path]:
     """Render the best grasp of every object that has one; returns the GIF paths."""
-    from handsim.bench.executor import _quiet_pybullet, mp_context
-
     best = best_rows(rows, config.objects)
     if not best:
         log.warning("demo: no object has a grasp to render")
         return []
     protocol = "disturb" if config.protocol == "none" else config.protocol
     out = []
-    ctx = mp_context()
-    with concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_quiet_pybullet
-    ) as pool:
+    with process_pool(workers, PRELOAD) as pool:
         futures = {
             pool.submit(render_one, str(out_dir), row, config.scale, protocol): spec
             for spec, row in best.items()

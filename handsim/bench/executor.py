@@ -31,9 +31,11 @@ from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from handsim import numerics
+from handsim import pool
 from handsim.bench.jobs import Job
 from handsim.errors import HandsimError
+from handsim.pool import default_workers
+from handsim.quiet import quiet_worker
 
 log = logging.getLogger(__name__)
 
@@ -56,23 +58,9 @@ PRELOAD = [
 CHILD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
-def default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def mp_context():
-    """``forkserver`` where available (a clean single-threaded parent for the workers,
-    with :data:`PRELOAD` imported), else ``spawn``; never plain ``fork`` of this
-    process, whose threads (progress bar, dask) and PyBullet state must not be copied."""
-    numerics.pin(children=True)  # workers start with handsim's reproducible kernels
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(PRELOAD)
-        return ctx
-    return mp.get_context("spawn")
+    """:func:`handsim.pool.mp_context` with the benchmark's :data:`PRELOAD`."""
+    return pool.mp_context(PRELOAD)
 
 
 def death_message(exitcode: int | None) -> str:
@@ -85,34 +73,10 @@ def death_message(exitcode: int | None) -> str:
     return f"worker process died: exited with status {exitcode} during the trial"
 
 
-def _quiet_pybullet() -> None:
-    """Send the worker's stdout (PyBullet's warnings) to /dev/null and import PyBullet
-    with stderr muted too (its build banner goes there); stderr stays for logging."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        saved = os.dup(2)
-        os.dup2(devnull, 2)
-        try:
-            import ctypes
-
-            import pybullet  # noqa: F401
-
-            ctypes.CDLL(None).fflush(None)
-        except ImportError:
-            pass
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            os.close(devnull)
-    except OSError:
-        pass
-
-
 def _worker_main(conn) -> None:
     """Worker loop: receive a Job, send back its result; exit on None or a closed pipe."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _quiet_pybullet()
+    quiet_worker()
     from handsim.bench.trial import run_trial
 
     while True:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 
 import handsim
 from handsim.errors import HandsimError
+from handsim.quiet import import_pybullet_quietly
 
 #: Command modules in the order they appear in ``handsim --help``.
 COMMAND_MODULES = (
@@ -35,6 +36,7 @@ COMMAND_MODULES = (
     "motion",
     "intent",
     "glove",
+    "robustness",
 )
 
 
@@ -69,38 +71,12 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
-def _import_pybullet_quietly() -> None:
-    """PyBullet prints a build banner at import; keep CLI output clean."""
-    if "pybullet" in sys.modules:
-        return
-    try:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        saved = [os.dup(1), os.dup(2)]
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
-        try:
-            import ctypes
-
-            import pybullet  # noqa: F401
-
-            ctypes.CDLL(None).fflush(None)  # the banner may sit in C's stdio buffer
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in (*saved, devnull):
-                os.close(fd)
-    except (OSError, ImportError):  # pragma: no cover - no fd 1, or no pybullet
-        pass
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
     if getattr(args, "func", None):
-        _import_pybullet_quietly()
+        import_pybullet_quietly()
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",

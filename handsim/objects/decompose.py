@@ -122,7 +122,7 @@ def vhacd(
     """Convex parts of ``mesh`` by PyBullet's V-HACD (deterministic)."""
     import pybullet as p
 
-    from handsim.bullet import quiet_stdout
+    from handsim.quiet import quiet_stdout
 
     params = dict(VHACD_PARAMS if params is None else params)
     with tempfile.TemporaryDirectory(prefix="handsim_vhacd_") as tmp:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import logging
 import math
 import os
@@ -16,6 +15,7 @@ from handsim.config import GRAVITY
 from handsim.contacts import Contacts, check_number, contact_jacobian
 from handsim.errors import HandsimError
 from handsim.grasp import Grasp
+from handsim.pool import process_pool
 from handsim.quality.closure import ClosureResult, force_closure
 from handsim.quality.conic import GripResult, SocEpsilonResult, epsilon_soc, min_grip_force
 from handsim.quality.hull import HullResult, hull_metrics
@@ -368,8 +368,8 @@ def evaluate_batch(
         raise HandsimError(f"workers must be >= 1, got {workers}")
     if workers == 1 or len(jobs) <= 1:
         return [_run_job(j) for j in jobs]
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(_run_job, jobs, chunksize=max(1, int(chunksize))))
+    with process_pool(workers) as workers_pool:
+        return list(workers_pool.map(_run_job, jobs, chunksize=max(1, int(chunksize))))
 
 
 def evaluate_many(
