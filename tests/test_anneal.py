@@ -164,7 +164,7 @@ def test_potential_quality_energy():
 @pytest.fixture(scope="module")
 def planned(hand, can):
     planner = AnnealPlanner(steps=2000, n_close=8)
-    grasps = planner.plan(hand, can, 4, seed=11)
+    grasps = planner.plan(hand, can, 4, seed=12)
     return planner, grasps
 
 

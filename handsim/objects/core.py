@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import trimesh
@@ -19,9 +20,46 @@ import trimesh
 from handsim.errors import HandsimError
 from handsim.objects import decompose
 from handsim.objects.descriptor import ShapeDescriptor, describe
-from handsim.objects.queries import MeshQuery, SDFGrid, as_points
+from handsim.objects.queries import MeshQuery, SDFGrid, as_points, sdf_key
 
 log = logging.getLogger(__name__)
+
+
+@runtime_checkable
+class ObjectLike(Protocol):
+    """What the planners, the grasp analysis and the simulator read of an object.
+
+    :class:`GraspObject` (from :func:`handsim.objects.load`) is the implementation;
+    anything else passed where an object is expected needs the same members.
+    """
+
+    spec: str
+    mesh: trimesh.Trimesh
+    mass: float
+    primitive: tuple[str, tuple[float, ...]] | None
+
+    @property
+    def center_mass(self) -> np.ndarray: ...
+
+    @property
+    def characteristic_length(self) -> float: ...
+
+    @property
+    def bounds(self) -> np.ndarray: ...
+
+    @property
+    def inertia(self) -> np.ndarray: ...
+
+    @property
+    def decomposition_path(self) -> Path: ...
+
+    def signed_distance(self, points: np.ndarray, exact: bool = False) -> np.ndarray: ...
+
+    def closest(
+        self, points: np.ndarray, exact: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def sample_surface(self, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,8 +179,9 @@ class GraspObject:
 
     @functools.cached_property
     def sdf_grid(self) -> SDFGrid:
-        """The signed-distance grid, built on first use and cached on disk by mesh hash."""
-        path = decompose.cache_root() / "sdf" / f"{self.mesh_hash[:24]}.npz"
+        """The signed-distance grid, built on first use and cached on disk by mesh hash
+        and the grid's settings and algorithm (:func:`handsim.objects.queries.sdf_key`)."""
+        path = decompose.cache_root() / "sdf" / f"{self.mesh_hash[:24]}-{sdf_key()}.npz"
         if path.is_file():
             try:
                 return SDFGrid.load(path)
