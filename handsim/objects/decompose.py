@@ -284,7 +284,7 @@ class FidelitySettings:
     min_samples: int = 4000  #: per surface, at least
     max_samples: int = 80_000  #: per surface, at most (the spacing grows beyond)
     volume_samples: int = 2000  #: points inside the parts (a covered cavity's far inside)
-    near: float = 1.0e-5  #: points nearer than this (m) by a first guess skip certification
+    near: float = 1.0e-5  #: points nearer than this (m) keep the closest point's sign
     seed: int = 0
 
 
@@ -341,8 +341,8 @@ def fidelity(
     closest point, which touching or overlapping shells fool. The union is
     manifold3d's boolean union of the parts. Sampled maxima are lower bounds of the
     true ones, short by about the sample spacing times the slope of the distance there;
-    points a first guess places within ``settings.near`` of the surface are taken at
-    that guess (error <= ``near``).
+    points within ``settings.near`` of the surface keep the closest point's sign
+    (error <= ``near``).
     """
     parts = list(obj.convex_parts if parts is None else parts)
     if not parts:
@@ -361,7 +361,7 @@ def fidelity(
         _volume_samples(solids, settings.volume_samples, rng),
     ]
     points = np.vstack(probes)
-    d_out = _signed_distance(obj.exact_query, points, settings.near, obj)
+    d_out = obj.exact_query.query(points)[1]
     outside = _largest_outside(
         d_out, settings.near, lambda i: winding_number(obj.mesh, points[i]) < 0.5
     )
@@ -372,7 +372,7 @@ def fidelity(
     normals = np.vstack([normals, obj.mesh.vertex_normals])
     with np.errstate(invalid="ignore", divide="ignore"):  # the union's zero-length edges
         union_query = MeshQuery(union)
-    d_miss = _signed_distance(union_query, surface, settings.near)
+    d_miss = union_query.query(surface)[1]
 
     def lost(i: np.ndarray) -> np.ndarray:
         """Outside the union, and on the solid's surface (not on a wall inside it)."""
@@ -479,26 +479,6 @@ def _largest_outside(d: np.ndarray, near: float, outside, batch: int = 1024) -> 
             return float(mag[idx[ok]].max())
     close = d[mag <= near]
     return float(max(0.0, close.max())) if len(close) else 0.0
-
-
-def _signed_distance(query, points: np.ndarray, near: float, obj=None) -> np.ndarray:
-    """Exact signed distances of ``points`` to ``query``'s mesh (positive outside).
-
-    A first uncertified guess (4 candidate triangles) is an upper bound of the unsigned
-    distance: points it puts within ``near`` keep it; the rest get the certified exact
-    distance (``obj.signed_distance(exact=True)`` when an object is given).
-    """
-    _, guess, _, _ = query.query(points, certify=False, k=4)
-    far = np.abs(guess) > near
-    if far.any():
-        exact = (
-            obj.signed_distance(points[far], exact=True)
-            if obj is not None
-            else query.query(points[far])[1]
-        )
-        guess = guess.copy()
-        guess[far] = exact
-    return guess
 
 
 # ----------------------------------------------------------------- OBJ files
