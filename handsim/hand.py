@@ -323,14 +323,26 @@ def _check_pose(t: np.ndarray, n: int) -> np.ndarray:
     return t
 
 
+#: The hand every command, planner and benchmark uses unless told otherwise.
+DEFAULT_HAND = "hand15"
+
+
+def available_hands() -> tuple[str, ...]:
+    """Names of the shipped hand models (folders ``urdf/<name>/<name>.urdf``), sorted."""
+    root = asset_dir("urdf")
+    return tuple(sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file()))
+
+
+def check_hand_name(name: object, what: str = "hand") -> str:
+    """``name`` if it names a shipped model, else a HandsimError naming the choices."""
+    if not isinstance(name, str) or name not in available_hands():
+        raise HandsimError(f"{what} must be one of {list(available_hands())}, got {name!r}")
+    return name
+
+
 def model_dir(name: str) -> Path:
     """The folder of a shipped hand model (``urdf/<name>``)."""
-    root = asset_dir("urdf")
-    folder = root / name
-    if not (folder / f"{name}.urdf").is_file():
-        available = sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file())
-        raise HandsimError(f"hand must be one of {available}, got {name!r}")
-    return folder
+    return asset_dir("urdf") / check_hand_name(name)
 
 
 @functools.lru_cache(maxsize=8)
@@ -338,8 +350,8 @@ def _load_cached(path: str) -> Hand:
     return Hand(path)
 
 
-def load_hand(name_or_path: str | Path = "hand15") -> Hand:
-    """Load a shipped hand by name (``"hand15"``) or any URDF file by path.
+def load_hand(name_or_path: str | Path = DEFAULT_HAND) -> Hand:
+    """Load a shipped hand by name (``"hand15"``, ``"hand15a"``) or any URDF file by path.
 
     Hands are cached per path; treat them as read-only.
     """

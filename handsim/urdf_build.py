@@ -1,7 +1,11 @@
-"""Generate ``urdf/hand15/hand15.urdf`` from SynGrasp's paradigmatic-hand DH table.
+"""Generate the hand models (``urdf/<model>/<model>.urdf`` and ``poses.toml``) from
+SynGrasp's paradigmatic-hand DH table.
 
-Run ``python -m handsim.urdf_build`` to rewrite the committed URDF; a test checks the
-committed file equals a fresh build.
+Run ``python -m handsim.urdf_build`` to rewrite every model in :data:`MODELS`; a test
+checks the committed files equal a fresh build. ``hand15`` is the table as SynGrasp
+defines it (scaled); ``hand15a`` is the same hand with anthropometric thumb segment
+lengths (:data:`BUCHHOLZ_THUMB_RATIOS`); everything else, joint names, axes, limits,
+coupling and the synergy data's meaning included, is shared.
 
 Conversion (classic DH, H_i = Rz(theta_i + q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)): the
 link moved by joint i has the frame F_{i-1} Rz(theta_i + q_i), i.e. it rotates about
@@ -19,7 +23,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +77,14 @@ PIP_LIMITS = (0.0, 1.7453)
 #: DIP = DIP_RATIO * PIP (synergy data; 2:3 DIP:PIP ratio of seed 003).
 DIP_RATIO = 2.0 / 3.0
 
+#: Thumb segment lengths as fractions of hand length (metacarpal, proximal, distal
+#: phalanx), from Buchholz, Armstrong and Goldstein (1992), "Anthropometric data for
+#: describing the kinematics of the human hand", Ergonomics 35(3), 261-273.
+BUCHHOLZ_THUMB_RATIOS = (0.251, 0.196, 0.158)
+
+#: The thumb's DH rows whose ``a`` is a segment length: metacarpal, proximal, distal.
+THUMB_SEGMENT_JOINTS = ("thumb_2", "thumb_3", "thumb_4")
+
 JOINT_EFFORT = 1.0  # N m, URDF effort limit (the simulator sets its own caps)
 JOINT_VELOCITY = 3.0  # rad/s
 
@@ -86,6 +98,76 @@ class DHRow:
     theta: float
     d: float  # m, scaled
     base: tuple[float, float, float]  # m, scaled
+
+
+@dataclass(frozen=True)
+class Model:
+    """A hand model the generator writes: a name (the folder, the URDF file and the
+    ``<robot>`` name, hence ``Hand.name``) and how it departs from the DH table.
+
+    thumb_ratios : the thumb's metacarpal, proximal and distal segment lengths as
+        fractions of the hand length (:func:`hand_length`); None keeps the table's.
+    note : one sentence for the URDF's header comment.
+    """
+
+    name: str
+    scale: float = SCALE
+    thumb_ratios: tuple[float, float, float] | None = None
+    note: str = ""
+
+
+#: Every shipped model, in the order ``python -m handsim.urdf_build`` writes them.
+MODELS = {
+    "hand15": Model("hand15"),
+    "hand15a": Model(
+        "hand15a",
+        thumb_ratios=BUCHHOLZ_THUMB_RATIOS,
+        note="Thumb segments 0.251 / 0.196 / 0.158 of the hand length "
+        "(Buchholz, Armstrong and Goldstein 1992).",
+    ),
+}
+
+
+def get_model(model: str | Model) -> Model:
+    """A :class:`Model` by name (or the model itself); unknown names raise naming the
+    choices."""
+    if isinstance(model, Model):
+        return model
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {sorted(MODELS)}, got {model!r}")
+    return MODELS[model]
+
+
+def hand_length(rows: list[DHRow]) -> float:
+    """Wrist origin to the straight middle fingertip (m): the anthropometric hand length."""
+    middle = [r for r in rows if r.finger == "middle"]
+    return middle[0].base[1] + sum(r.a for r in middle)
+
+
+def thumb_lengths(model: str | Model) -> tuple[float, ...]:
+    """The model's thumb metacarpal, proximal and distal segment lengths (m)."""
+    a = {r.joint: r.a for r in model_rows(model)}
+    return tuple(a[j] for j in THUMB_SEGMENT_JOINTS)
+
+
+def with_thumb_lengths(rows: list[DHRow], lengths) -> list[DHRow]:
+    """The rows with the thumb's segment lengths (DH ``a`` of thumb_2..4, m) replaced;
+    base, axes (alpha, theta) and offsets d unchanged."""
+    lengths = tuple(float(x) for x in lengths)
+    if len(lengths) != 3 or not all(x > 0 for x in lengths):
+        raise ValueError(f"thumb lengths must be three positive lengths (m), got {lengths}")
+    new = dict(zip(THUMB_SEGMENT_JOINTS, lengths, strict=True))
+    return [replace(r, a=new[r.joint]) if r.joint in new else r for r in rows]
+
+
+def model_rows(model: str | Model = "hand15") -> list[DHRow]:
+    """The scaled DH rows (m) of a model: the table, then the model's thumb lengths."""
+    model = get_model(model)
+    rows = read_dh_table(scale=model.scale)
+    if model.thumb_ratios is not None:
+        length = hand_length(rows)
+        rows = with_thumb_lengths(rows, [f * length for f in model.thumb_ratios])
+    return rows
 
 
 def read_dh_table(path: Path | None = None, scale: float = SCALE) -> list[DHRow]:
@@ -275,17 +357,19 @@ def _frame_with_z(normal: np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def build_urdf(scale: float = SCALE) -> str:
-    """Return the URDF text of hand15.
+def build_urdf(model: str | Model = "hand15") -> str:
+    """Return the URDF text of a model (:data:`MODELS`).
 
     Long because it writes the URDF's elements in file order."""
-    rows = read_dh_table(scale=scale)
+    model = get_model(model)
+    rows = model_rows(model)
     base_y = max(r.base[1] for r in rows)
+    note = f" {model.note}" if model.note else ""
     out = [
         '<?xml version="1.0"?>\n',
         "<!-- Generated by `python -m handsim.urdf_build` from paradigmatic_hand_dh.csv "
-        f"(SynGrasp paradigmatic hand), scale {scale}. Do not edit by hand. -->\n",
-        '<robot name="hand15">\n',
+        f"(SynGrasp paradigmatic hand), scale {model.scale}.{note} Do not edit by hand. -->\n",
+        f'<robot name="{model.name}">\n',
         '  <material name="skin"><color rgba="0.87 0.72 0.60 1"/></material>\n',
         '  <material name="palm"><color rgba="0.80 0.64 0.52 1"/></material>\n',
         '  <material name="marker"><color rgba="0.9 0.1 0.1 1"/></material>\n',
@@ -385,12 +469,13 @@ def build_urdf(scale: float = SCALE) -> str:
     return "".join(out)
 
 
-def urdf_path() -> Path:
-    return asset_dir("urdf") / "hand15" / "hand15.urdf"
+def urdf_path(model: str | Model = "hand15") -> Path:
+    name = get_model(model).name
+    return asset_dir("urdf") / name / f"{name}.urdf"
 
 
 POSES_HEADER = """\
-# Named postures of hand15 (rad) in the 15 independent coordinates (DIP = 2/3 PIP).
+# Named postures of {name} (rad) in the 15 independent coordinates (DIP = 2/3 PIP).
 # Generated by `python -m handsim.urdf_build` (build_poses); do not edit by hand.
 # mean  : SynGrasp's mean posture q-bar (qm.mat), the centre of the synergy space.
 # open  : fingers extended (MCP, PIP 0.05 rad), mild spread, thumb at q-bar + 1.5 z1.
@@ -400,14 +485,16 @@ POSES_HEADER = """\
 """
 
 
-def build_poses() -> str:
-    """Return the text of ``poses.toml`` (computed from the synergy data and the URDF)."""
+def build_poses(model: str | Model = "hand15", urdf: Path | None = None) -> str:
+    """Return the text of a model's ``poses.toml`` (computed from the synergy data and
+    the model's URDF: ``urdf``, by default the committed file)."""
     from scipy.optimize import minimize
 
     from handsim.hand import Hand
     from handsim.synergy import santello
 
-    hand = Hand(urdf_path())
+    model = get_model(model)
+    hand = Hand(urdf or urdf_path(model))
     basis = santello(15, hand)
     qm, s1 = basis.mean, basis.S[:, 0]
     names = hand.joint_names
@@ -446,18 +533,58 @@ def build_poses() -> str:
     pinch = qm.copy()
     pinch[free] = best.x
 
-    out = [POSES_HEADER]
+    out = [POSES_HEADER.format(name=model.name)]
     for label, q in (("open", open_q), ("mean", qm), ("power", power), ("pinch", pinch)):
         out.append(f"\n[poses.{label}]\n")
         out.extend(f"{n} = {v:.4f}\n" for n, v in zip(names, q, strict=True))
     return "".join(out)
 
 
+#: Poses are kept when every value is this close (rad) to a fresh build: the pinch
+#: pose is an L-BFGS-B solution whose 4th decimal moves with the BLAS build (hand15's
+#: committed pinch differs from today's solve by 1e-4 rad in two joints).
+POSE_TOL = 2e-3
+
+
+def poses_agree(old: str, new: str, tol: float = POSE_TOL) -> bool:
+    """Do two poses.toml texts have the same comments, poses and joints, and every
+    value within ``tol``?"""
+    import tomllib
+
+    def comments(text: str) -> list[str]:
+        return [line for line in text.splitlines() if "=" not in line]
+
+    try:
+        a, b = tomllib.loads(old).get("poses", {}), tomllib.loads(new).get("poses", {})
+    except tomllib.TOMLDecodeError:
+        return False
+    if comments(old) != comments(new) or a.keys() != b.keys():
+        return False
+    return all(
+        a[p].keys() == b[p].keys() and all(abs(a[p][j] - b[p][j]) <= tol for j in a[p]) for p in a
+    )
+
+
+def write_model(model: str | Model, folder: Path) -> None:
+    """Write a model's URDF, then its poses.toml (which depends on the URDF's
+    kinematics); a poses.toml that agrees with the fresh one (:func:`poses_agree`) is
+    left as it is, so that regenerating an unchanged model changes no file."""
+    model = get_model(model)
+    folder.mkdir(parents=True, exist_ok=True)
+    urdf = folder / f"{model.name}.urdf"
+    urdf.write_text(build_urdf(model))
+    poses = folder / "poses.toml"
+    fresh = build_poses(model, urdf)
+    if not (poses.is_file() and poses_agree(poses.read_text(), fresh)):
+        poses.write_text(fresh)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Rewrite hand15.urdf, then poses.toml (which depends on the URDF's kinematics)."""
-    folder = Path(argv[0]) if argv else urdf_path().parent
-    (folder / "hand15.urdf").write_text(build_urdf())
-    (folder / "poses.toml").write_text(build_poses())
+    """Rewrite every model of :data:`MODELS` in ``urdf/<model>/`` (or, given a folder,
+    in ``FOLDER/<model>/``)."""
+    root = Path(argv[0]) if argv else asset_dir("urdf")
+    for name in MODELS:
+        write_model(name, root / name)
     return 0
 
 

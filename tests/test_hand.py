@@ -1,4 +1,8 @@
-"""The hand model: URDF vs DH kinematics, coupling, limits, keypoints, Jacobians."""
+"""The hand models: URDF vs DH kinematics, coupling, limits, keypoints, Jacobians.
+
+Tests that take ``model`` run on every model the generator writes (hand15, hand15a);
+those that take ``hand`` check hand15's own numbers.
+"""
 
 from __future__ import annotations
 
@@ -19,11 +23,17 @@ EXPECTED_ORDER = (
 )  # fmt: skip
 
 
+@pytest.fixture(params=sorted(urdf_build.MODELS), scope="module")
+def model(request):
+    return load_hand(request.param)
+
+
 def random_q(hand, rng, n):
     return rng.uniform(hand.lower, hand.upper, size=(n, hand.n_dof))
 
 
-def test_joint_order_and_coupling(hand):
+def test_joint_order_and_coupling(model):
+    hand = model
     assert hand.n_dof == 15
     assert hand.joint_names == EXPECTED_ORDER
     assert len(hand.all_joint_names) == 20
@@ -39,10 +49,10 @@ def test_joint_order_and_coupling(hand):
     assert np.allclose(hand.reduce(hand.expand(q)), q)
 
 
-def test_urdf_fk_equals_dh_fk(hand, rng):
+def test_urdf_fk_equals_dh_fk(model, rng):
     """Every DH frame (joint frames and fingertips) from the URDF tree to 1e-9."""
-    rows = urdf_build.read_dh_table()
-    tree = hand.tree
+    rows = urdf_build.model_rows(model.name)
+    tree = model.tree
     for _ in range(20):
         q_all = rng.uniform(-1.5, 1.5, size=20)  # any angles, coupling not assumed
         rot, pos = kinematics.forward(tree, q_all[None, :])
@@ -61,10 +71,11 @@ def test_urdf_fk_equals_dh_fk(hand, rng):
             assert np.allclose(rot[0, tip], dh[chain[-1].joint][:3, :3], atol=1e-9)
 
 
-def test_fk_matches_pybullet(hand, rng):
+def test_fk_matches_pybullet(model, rng):
     """Independent check: our numpy FK against PyBullet's link states."""
     from handsim.bullet import load_hand_body, set_hand_posture
 
+    hand = model
     client = p.connect(p.DIRECT)
     try:
         bh = load_hand_body(hand, client, fixed_base=True)
@@ -80,20 +91,37 @@ def test_fk_matches_pybullet(hand, rng):
         p.disconnect(client)
 
 
-def test_committed_urdf_and_poses_equal_fresh_build():
-    folder = model_dir("hand15")
-    assert (folder / "hand15.urdf").read_text() == urdf_build.build_urdf()
+@pytest.mark.parametrize("name", sorted(urdf_build.MODELS))
+def test_committed_urdf_and_poses_equal_fresh_build(name, tmp_path):
+    """`python -m handsim.urdf_build` reproduces every model folder: the URDF byte for
+    byte; poses.toml is kept when every value is within POSE_TOL of the fresh solve
+    (the pinch pose's last printed digit moves with the BLAS build), and then the
+    regenerated folder equals the committed one byte for byte."""
     import tomllib
 
+    folder = model_dir(name)
+    assert (folder / f"{name}.urdf").read_text() == urdf_build.build_urdf(name)
     committed = tomllib.loads((folder / "poses.toml").read_text())["poses"]
-    fresh = tomllib.loads(urdf_build.build_poses())["poses"]
+    fresh = tomllib.loads(urdf_build.build_poses(name))["poses"]
     assert committed.keys() == fresh.keys()
-    for name in committed:
-        for joint, value in committed[name].items():
-            assert value == pytest.approx(fresh[name][joint], abs=2e-3), (name, joint)
+    for pose in committed:
+        for joint, value in committed[pose].items():
+            assert value == pytest.approx(fresh[pose][joint], abs=urdf_build.POSE_TOL), (
+                pose,
+                joint,
+            )
+    out = tmp_path / name
+    for f in ("poses.toml", f"{name}.urdf"):
+        out.mkdir(exist_ok=True)
+        (out / f).write_bytes((folder / f).read_bytes())
+    (out / f"{name}.urdf").write_text("stale")
+    urdf_build.write_model(name, out)
+    for f in ("poses.toml", f"{name}.urdf"):
+        assert (out / f).read_bytes() == (folder / f).read_bytes(), f
 
 
-def test_scale_limits_mass_and_geometry(hand):
+def test_scale_limits_mass_and_geometry(model):
+    hand = model
     pos, _ = hand.keypoints(np.zeros(15).clip(hand.lower, hand.upper))
     tip = hand.link_poses(np.clip(np.zeros(15), hand.lower, hand.upper))
     middle_tip = tip[hand.link_index("middle_dh_tip"), :3, 3]
@@ -120,9 +148,10 @@ def _masses(hand):
     return [float(m.get("value")) for m in root.iter("mass")]
 
 
-def test_synergy_mean_and_poses_inside_limits(hand):
+def test_synergy_mean_and_poses_inside_limits(model):
     from handsim.synergy import santello
 
+    hand = model
     mean = santello(15, hand).mean
     assert np.all(mean >= hand.lower) and np.all(mean <= hand.upper)
     for name in ("open", "mean", "power", "pinch"):
@@ -140,7 +169,77 @@ def test_thumb_pad_faces_finger_pads(hand):
     assert np.all(n_open[1:, 2] < -0.9)
 
 
-def test_batched_fk_matches_single_and_wrist_pose(hand, rng):
+def test_pinch_pose_puts_the_pads_face_to_face(model):
+    """Every model's pinch pose: thumb and index pads 20 mm apart, facing (at the mean
+    posture hand15a's longer thumb reaches past the index pad, so hand15's check above
+    is hand15's own)."""
+    pos, normals = model.keypoints(model.pose("pinch"))
+    d = pos[1] - pos[0]
+    assert np.linalg.norm(d) == pytest.approx(0.02, abs=2e-3)
+    assert normals[0] @ d / np.linalg.norm(d) > 0.9
+    assert normals[1] @ d / np.linalg.norm(d) < -0.9
+    _, n_open = model.keypoints(model.pose("open"))
+    assert np.all(n_open[1:, 2] < -0.9)
+
+
+def test_model_names_are_their_folders():
+    from handsim.hand import available_hands
+
+    assert available_hands() == ("hand15", "hand15a")
+    for name in available_hands():
+        assert load_hand(name).name == name
+        assert urdf_build.urdf_path(name) == model_dir(name) / f"{name}.urdf"
+
+
+def test_thumb_segment_lengths():
+    """hand15: SynGrasp's 25 + 15 + 10 mm at the 1.13 scale (56.5 mm); hand15a:
+    Buchholz et al. (1992) 0.251 / 0.196 / 0.158 of the 186.45 mm hand length."""
+    rows = urdf_build.model_rows("hand15")
+    length = urdf_build.hand_length(rows)
+    assert length == pytest.approx(0.18645, abs=1e-9)
+    h15 = np.array(urdf_build.thumb_lengths("hand15"))
+    assert h15 == pytest.approx(np.array([25.0, 15.0, 10.0]) * 1.13e-3, abs=1e-12)
+    h15a = np.array(urdf_build.thumb_lengths("hand15a"))
+    assert h15a == pytest.approx(np.array([0.251, 0.196, 0.158]) * length, abs=1e-12)
+    assert 1e3 * h15a == pytest.approx([46.80, 36.54, 29.46], abs=0.01)
+    assert 1e3 * h15a.sum() == pytest.approx(112.8, abs=0.05)
+    little = sum(r.a for r in rows if r.finger == "little")
+    assert h15.sum() < little < h15a.sum()  # 56.5 < 70.1 < 112.8 mm
+
+
+def test_hand15a_is_hand15_with_another_thumb():
+    """Same joints, names, axes, limits, coupling, keypoints, masses and geometry but
+    the three thumb segments (their joint offsets, capsules and inertias, and the frames
+    carried at the thumb's tip)."""
+    import xml.etree.ElementTree as ET
+
+    def elements(name):
+        root = ET.parse(model_dir(name) / f"{name}.urdf").getroot()
+        return {(e.tag, e.get("name")): ET.tostring(e) for e in root if e.get("name")}
+
+    a, b = elements("hand15"), elements("hand15a")
+    assert a.keys() == b.keys()
+    changed = {key[1] for key in a if a[key] != b[key]}
+    assert changed == {
+        "thumb_2_link", "thumb_3_link", "thumb_4_link",  # capsules and inertias
+        "thumb_3", "thumb_4", "thumb_dh_tip_joint", "thumb_tip_joint",  # offsets
+    }  # fmt: skip
+    h15, h15a = load_hand("hand15"), load_hand("hand15a")
+    assert h15.joint_names == h15a.joint_names
+    assert np.array_equal(h15.coupling, h15a.coupling)
+    assert np.array_equal(h15.lower, h15a.lower) and np.array_equal(h15.upper, h15a.upper)
+    for pose in ("open", "mean", "power"):  # the same rule gives the same postures
+        assert np.array_equal(h15.pose(pose), h15a.pose(pose))
+    # Joint axes agree at any posture (the thumb's rotate with the same angles).
+    q = h15.pose("mean")
+    ta, tb = h15.link_poses(q), h15a.link_poses(q)
+    for name in h15.link_names:
+        i = h15.link_index(name)
+        assert np.allclose(ta[i, :3, :3], tb[i, :3, :3], atol=1e-12), name
+
+
+def test_batched_fk_matches_single_and_wrist_pose(model, rng):
+    hand = model
     from scipy.spatial.transform import Rotation
 
     qs = random_q(hand, rng, 6)
@@ -154,9 +253,10 @@ def test_batched_fk_matches_single_and_wrist_pose(hand, rng):
         assert np.allclose(nb[i], ns @ wrist[i, :3, :3].T, atol=1e-12)
 
 
-def test_jacobian_matches_finite_differences(hand, rng):
+def test_jacobian_matches_finite_differences(model, rng):
     from scipy.spatial.transform import Rotation
 
+    hand = model
     wrist = np.eye(4)
     wrist[:3, :3] = Rotation.random(random_state=3).as_matrix()
     wrist[:3, 3] = [0.1, -0.2, 0.3]

@@ -17,8 +17,11 @@ def model_folders():
     return sorted(d for d in root.iterdir() if d.is_dir() and not d.name.startswith("_"))
 
 
-def test_there_is_a_model():
-    assert [d.name for d in model_folders()] == ["hand15"]
+def test_the_models_are_the_generators():
+    """Every model folder is written by `python -m handsim.urdf_build` and vice versa."""
+    from handsim import urdf_build
+
+    assert [d.name for d in model_folders()] == sorted(urdf_build.MODELS) == ["hand15", "hand15a"]
 
 
 @pytest.mark.parametrize("folder", model_folders(), ids=lambda d: d.name)

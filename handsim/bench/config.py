@@ -12,6 +12,7 @@ Schema (every key but ``objects`` and ``planners`` is optional)::
     grasps = 5                 # grasps asked of each planner per (object, seed)
     seeds = [0, 1, 2]          # or an int n meaning 0 … n-1
     protocol = "disturb"       # validation protocol: "disturb", "lift" or "none"
+    hand = "hand15"            # hand model: a folder of urdf/ (hand15, hand15a)
     demo = false               # render a GIF of the best grasp per object
     timeout_s = 900            # a trial running longer becomes an error row (local pool)
     sim = { disturb_time = 2.0 }   # SimConfig fields of the validation (and of the
@@ -41,6 +42,7 @@ from typing import Any
 from handsim import pipeline
 from handsim.bench.specs import expand_objects
 from handsim.errors import HandsimError
+from handsim.hand import DEFAULT_HAND, check_hand_name
 from handsim.sim.config import SimConfig
 
 log = logging.getLogger(__name__)
@@ -53,6 +55,7 @@ TOP_KEYS = {
     "grasps",
     "seeds",
     "protocol",
+    "hand",
     "demo",
     "timeout_s",
     "sim",
@@ -117,6 +120,7 @@ class BenchConfig:
     grasps: int = 5
     seeds: tuple[int, ...] = (0,)
     protocol: str = "disturb"
+    hand: str = DEFAULT_HAND  #: the hand model (urdf/<hand>) every trial plans with
     demo: bool = False
     scale: float = 1.0
     timeout_s: float | None = None
@@ -141,6 +145,7 @@ class BenchConfig:
             "grasps": self.grasps,
             "seeds": list(self.seeds),
             "protocol": self.protocol,
+            "hand": self.hand,
             "demo": self.demo,
             "scale": self.scale,
             "timeout_s": self.timeout_s,
@@ -246,6 +251,7 @@ def parse_config(
     protocol = data.get("protocol", "disturb")
     if protocol not in PROTOCOLS:
         raise HandsimError(f"protocol must be one of {list(PROTOCOLS)}, got {protocol!r}")
+    hand = check_hand_name(data.get("hand", DEFAULT_HAND))
     sim = dict(data.get("sim", {})) if isinstance(data.get("sim", {}), dict) else data["sim"]
     sim_config(sim)
     scale = data.get("scale", 1.0)
@@ -291,6 +297,7 @@ def parse_config(
         grasps=grasps,
         seeds=seeds,
         protocol=protocol,
+        hand=hand,
         demo=demo,
         scale=float(scale),
         timeout_s=None if timeout is None else float(timeout),

@@ -62,7 +62,7 @@ def render_one(out_dir: str, row: dict[str, Any], scale: float, protocol: str) -
     folder = out / DEMOS_DIR / object_slug(row["object"])
     try:
         result = run_demo(
-            get_hand(),
+            get_hand(grasp.hand),
             get_object(row["object"], scale),
             grasp,
             folder,

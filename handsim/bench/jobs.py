@@ -20,6 +20,7 @@ class Job:
     seed: int = 0
     n_grasps: int = 1
     protocol: str = "disturb"
+    hand: str = "hand15"  #: the hand model (urdf/<hand>)
     scale: float = 1.0
     timeout_s: float | None = None
     sim: dict[str, Any] = field(default_factory=dict)  #: SimConfig fields of the sweep
@@ -48,6 +49,7 @@ def make_jobs(config: BenchConfig) -> list[Job]:
                         seed=seed,
                         n_grasps=config.grasps,
                         protocol=config.protocol,
+                        hand=config.hand,
                         scale=config.scale,
                         timeout_s=config.timeout_s,
                         sim=dict(config.sim),

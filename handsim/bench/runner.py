@@ -256,7 +256,8 @@ def _write_outputs(config, out: Path, jobs, workers, scheduler):
     summary.write_csv(files["summary_csv"], table)
     notes = [
         f"config: {config.source} ({len(config.objects)} objects × {len(planners)} planners × "
-        f"{len(config.seeds)} seeds, {config.grasps} grasps each, protocol {config.protocol})",
+        f"{len(config.seeds)} seeds, {config.grasps} grasps each, protocol {config.protocol}, "
+        f"hand {config.hand})",
         f"trials.csv: {len(rows)} rows; medians over grasps, success rates over trials",
     ]
     summary.write_markdown(files["summary_md"], table, f"handsim bench: {config.name}", notes)

@@ -4,7 +4,7 @@
 ``status = "error"`` with the stage and the exception in ``error``. A trial that
 fails before it has grasps (object, planner) writes one row with rank -1; a grasp
 whose evaluation or simulation fails gets its own error row and the others go on.
-The hand and the last few objects are cached per worker process.
+The hands (one per model name) and the last few objects are cached per worker process.
 """
 
 from __future__ import annotations
@@ -21,20 +21,20 @@ from handsim import numerics
 from handsim.bench.config import make_planner, sim_config
 from handsim.bench.jobs import Job
 from handsim.collision import clearance
-from handsim.hand import load_hand
+from handsim.hand import DEFAULT_HAND, load_hand
 from handsim.objects import catalogue, load
 from handsim.quality import clear_compiled_problems, evaluate
 from handsim.sim.validate import validate
 
 log = logging.getLogger(__name__)
 
-HAND = "hand15"
 ERROR_CHARS = 400
 
 
 @functools.cache
-def get_hand():
-    return load_hand(HAND)
+def get_hand(name: str = DEFAULT_HAND):
+    """The hand model ``name`` (urdf/<name>), loaded once per worker process."""
+    return load_hand(name)
 
 
 @functools.lru_cache(maxsize=4)
@@ -201,7 +201,7 @@ def run_trial(job: Job) -> dict[str, Any]:
     }
     fresh_solver_state()
     try:
-        hand = get_hand()
+        hand = get_hand(job.hand)
     except Exception as exc:
         out["rows"] = [error_row(job, family, error_text("load hand", exc))]
         return out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 
-from handsim.cli.options import add_object_options
+from handsim.cli.options import add_hand_option, add_object_options
 from handsim.cli.progress import add_quiet, steps
 from handsim.errors import HandsimError
 
@@ -30,6 +30,7 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--protocol", default="disturb", choices=["disturb", "lift"])
     parser.add_argument("--renderer", default="tiny", choices=["tiny", "egl"])
+    add_hand_option(parser, default=None)
     add_object_options(parser)
     add_quiet(parser)
     parser.set_defaults(func=run)
@@ -46,7 +47,7 @@ def _plan(hand, obj, planner: str, seed: int):
 
 def run(args) -> int:
     from handsim.grasp import read_grasps
-    from handsim.hand import load_hand
+    from handsim.hand import DEFAULT_HAND, load_hand
     from handsim.objects import load
     from handsim.sim.demo import parse_size, run_demo
 
@@ -54,12 +55,13 @@ def run(args) -> int:
     names = ["load", "grasp", "simulate and render"]
     with steps("demo", names, args.quiet) as step:
         step("load hand and object")
-        hand = load_hand("hand15")
+        grasp = read_grasps(args.grasp)[0] if args.grasp else None
+        # --hand, else the hand the grasp was planned for, else the default hand
+        hand = load_hand(args.hand or (grasp.hand if grasp else DEFAULT_HAND))
         obj = load(args.object, scale=args.scale)
         step("read grasp" if args.grasp else f"plan ({args.planner})")
-        grasp = (
-            read_grasps(args.grasp)[0] if args.grasp else _plan(hand, obj, args.planner, args.seed)
-        )
+        if grasp is None:
+            grasp = _plan(hand, obj, args.planner, args.seed)
         step(f"simulate ({args.protocol}) and render")
         out = run_demo(
             hand,

@@ -69,3 +69,15 @@ def add_param_option(parser: argparse.ArgumentParser, what: str = "planner") -> 
         help=f"a {what} parameter (repeatable; VALUE in TOML syntax, e.g. k=4, "
         'contact_model="soft")',
     )
+
+
+def add_hand_option(parser: argparse.ArgumentParser, default: str | None = "hand15") -> None:
+    """``--hand NAME``: the hand model (a folder of ``urdf/``, or a URDF path)."""
+    from handsim.hand import available_hands
+
+    names = ", ".join(available_hands())
+    if default is None:
+        text = f"hand model ({names}, or a URDF path); default: the hand the grasp was planned for"
+    else:
+        text = f"hand model ({names}, or a URDF path; default {default})"
+    parser.add_argument("--hand", default=default, help=text)

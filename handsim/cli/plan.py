@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import time
 
-from handsim.cli.options import add_object_options, add_param_option, parse_assignments
+from handsim.cli.options import (
+    add_hand_option,
+    add_object_options,
+    add_param_option,
+    parse_assignments,
+)
 from handsim.cli.progress import add_quiet, steps
 
 
@@ -24,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--n", type=int, default=5, help="grasps to return")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="write the grasps as JSON here")
+    add_hand_option(parser)
     add_object_options(parser)
     add_quiet(parser)
     parser.set_defaults(func=_run)
@@ -45,14 +51,14 @@ def _run(args: argparse.Namespace) -> int:
     planner = pipeline.get(args.planner, **params)  # a bad parameter fails before loading
     with steps("plan", ["load hand", "load object", args.planner], args.quiet) as step:
         step("load hand")
-        hand = load_hand("hand15")
+        hand = load_hand(args.hand)
         step("load object")
         obj = load(args.spec, scale=args.scale)
         step(f"{args.planner}: planning {args.n} grasps")
         t0 = time.perf_counter()
         result = planner.plan(hand, obj, args.n, args.seed)
         elapsed = time.perf_counter() - t0
-    print(f"{args.planner} on {args.spec}: {len(result)} grasp(s) in {elapsed:.2f} s")
+    print(f"{args.planner} on {args.spec} ({hand.name}): {len(result)} grasp(s) in {elapsed:.2f} s")
     if not result:
         print(f"no grasp: {result.reason or 'no reason given'}")
         return 1

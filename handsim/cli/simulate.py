@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import logging
 
-from handsim.cli.options import add_object_options
+from handsim.cli.options import add_hand_option, add_object_options
 from handsim.cli.progress import add_quiet, bar, write
 from handsim.errors import HandsimError
 
@@ -28,6 +28,7 @@ def register(subparsers) -> None:
         "primitive:sphere:0.0275:0.058 = radius m, mass kg)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    add_hand_option(parser, default=None)
     add_object_options(parser)
     parser.add_argument("--json", default=None, help="also write the results to this file")
     add_quiet(parser)
@@ -41,7 +42,7 @@ def run(args) -> int:
     from handsim.sim.validate import validate
 
     grasps = read_grasps(args.grasps)
-    hand = load_hand("hand15")
+    hands = {}  # each grasp runs on --hand, or on the hand it was planned for
     cache: dict[str, object] = {}
     rows = []
     header = (
@@ -56,7 +57,10 @@ def run(args) -> int:
             raise HandsimError(f"grasp {i} has no object; pass --object SPEC")
         if spec not in cache:
             cache[spec] = load(spec, scale=args.scale)
-        r = validate(hand, cache[spec], grasp, protocol=args.protocol, seed=args.seed)
+        name = args.hand or grasp.hand
+        if name not in hands:
+            hands[name] = load_hand(name)
+        r = validate(hands[name], cache[spec], grasp, protocol=args.protocol, seed=args.seed)
         progress.update(1)
         disp = max(r.displacement_mm.values(), default=float("nan"))
         rot = max(r.rotation_deg.values(), default=float("nan"))

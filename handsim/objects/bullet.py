@@ -52,7 +52,10 @@ def create_body(
 
     shape = _shape_args(obj)
     col = p.createCollisionShape(**shape, physicsClientId=client)
-    vis = p.createVisualShape(**shape, rgbaColor=rgba, physicsClientId=client)
+    visual = dict(shape)
+    if "height" in visual:  # createVisualShape calls a cylinder's height "length"
+        visual["length"] = visual.pop("height")
+    vis = p.createVisualShape(**visual, rgbaColor=rgba, physicsClientId=client)
     if col < 0:
         raise HandsimError(f"PyBullet could not create a collision shape for {obj.spec}")
     t = np.eye(4) if world_from_object is None else np.asarray(world_from_object, dtype=float)

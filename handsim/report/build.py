@@ -192,7 +192,7 @@ def collect(run: Run, top: int = TOP, progress: Progress | None = None) -> dict[
     from handsim.objects import load
     from handsim.report import scene
 
-    hand = load_hand("hand15")
+    hand = load_hand((run.manifest.get("config") or {}).get("hand", "hand15"))
     best = best_rows(run.trials, run.objects)
     view: dict[str, Any] = {"hand_glb": scene.hand_glb(hand), "objects": {}, "grasps": {}}
     sections = []
