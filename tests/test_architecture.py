@@ -41,11 +41,16 @@ def _imports(path: Path) -> list[tuple[str, bool]]:
     """(imported internal module, at module level?) for every import in ``path``."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     top = {id(n) for n in tree.body}
+    typing_only: set[int] = set()  # `if TYPE_CHECKING:` imports never run
     for n in tree.body:  # imports inside a module-level `if`/`try` are module level too
-        if isinstance(n, ast.If | ast.Try):
+        if isinstance(n, ast.If) and ast.unparse(n.test).endswith("TYPE_CHECKING"):
+            typing_only |= {id(c) for c in ast.walk(n)}
+        elif isinstance(n, ast.If | ast.Try):
             top |= {id(c) for c in ast.walk(n)}
     out = []
     for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:

@@ -80,3 +80,13 @@ def add_sim_options(parser: argparse.ArgumentParser) -> None:
         help="protocol setting: strict (default: motion from the planned pose, fingers "
         "press, 2 s pushes), lenient (the earlier verdict, for comparison), dexgraspbench",
     )
+def add_hand_option(parser: argparse.ArgumentParser, default: str | None = "hand15") -> None:
+    """``--hand NAME``: the hand model (a folder of ``urdf/``, or a URDF path)."""
+    from handsim.hand import available_hands
+
+    names = ", ".join(available_hands())
+    if default is None:
+        text = f"hand model ({names}, or a URDF path); default: the hand the grasp was planned for"
+    else:
+        text = f"hand model ({names}, or a URDF path; default {default})"
+    parser.add_argument("--hand", default=default, help=text)

@@ -217,7 +217,7 @@ def coacd(mesh: trimesh.Trimesh, settings: CoacdSettings = COACD) -> list[trimes
         import coacd as coacd_lib
     except ImportError as exc:
         raise AssetError(f"CoACD is not installed ({exc}); pip install 'coacd'") from exc
-    from handsim.bullet import quiet_stdout
+    from handsim.quiet import quiet_stdout
 
     coacd_lib.set_log_level("error")
     parts: list[trimesh.Trimesh] = []
