@@ -27,6 +27,7 @@ import csv
 import functools
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -314,17 +315,27 @@ def table_path() -> Path:
 
 
 def build_table(
-    path: str | Path | None = None, scales=HAND_SCALES, grasps: tuple[int, ...] | None = None
+    path: str | Path | None = None,
+    scales=HAND_SCALES,
+    grasps: tuple[int, ...] | None = None,
+    pairs: Sequence[tuple[int, str]] | None = None,
+    command: str = "python -m handsim.motion.postures",
 ) -> Path:
     """Compute every (grasp, object, scale) posture and write the CSV table.
 
-    ``grasps``: recompute only these and keep the table's other rows.
+    ``grasps``: recompute only these and keep the table's other rows. ``pairs``:
+    the (grasp, catalogue object) pairs of the table instead of every grasp on its
+    :data:`GRASP_OBJECTS` (a table for :class:`~handsim.motion.synth.TrajectoryGenerator`'s
+    ``pairs``; ``grasps`` must then be None). ``command``: how the table was built,
+    for its header.
     """
     import handsim
 
     hand = load_hand("hand15")
     path = Path(path) if path is not None else table_path()
     path.parent.mkdir(parents=True, exist_ok=True)
+    if pairs is not None and grasps is not None:
+        raise HandsimError("build_table takes grasps or pairs, not both")
     t0 = time.perf_counter()
     old = {}
     if grasps is not None:
@@ -335,25 +346,28 @@ def build_table(
                 old[(g, obj, round(float(s), 2))] = PostureResult(
                     g, obj, float(s), qs[i], qs[i], n, fingers, status
                 )
+    todo = [(g, o) for g in GRASP_IDS for o in GRASP_OBJECTS[g]] if pairs is None else pairs
     rows = []
-    for g in GRASP_IDS:
-        for obj in GRASP_OBJECTS[g]:
-            for s in scales:
-                if grasps is not None and g not in grasps:
-                    r = old[(g, obj, round(float(s), 2))]
-                else:
-                    r = close_rule(hand, g, obj, s)
-                rows.append(r)
-                log.info(
-                    "grasp %d %s scale %.2f: %s (%d contacts)", g, obj, s, r.status, r.n_contacts
-                )
+    for g, obj in todo:
+        for s in scales:
+            if grasps is not None and g not in grasps:
+                r = old[(g, obj, round(float(s), 2))]
+            else:
+                r = close_rule(hand, g, obj, s)
+            rows.append(r)
+            log.info("grasp %d %s scale %.2f: %s (%d contacts)", g, obj, s, r.status, r.n_contacts)
     with path.open("w", newline="") as fh:
+        what = (
+            "the 33 Feix grasps on their catalogue objects"
+            if pairs is None
+            else f"{len(todo)} (grasp, catalogue object) pairs"
+        )
         fh.write(
-            "# Final postures of the 33 Feix grasps on their catalogue objects (rad, hand15\n"
+            f"# Final postures of {what} (rad, hand15\n"
             "# coordinates), made by handsim.motion.postures.close_rule: the hand-written\n"
             "# rule of each grasp (GRASP_RULES) run through planners.closing.approach and\n"
             "# close_hand on the object scaled 1/hand_scale.\n"
-            f"# Built by `python -m handsim.motion.postures` with handsim {handsim.__version__}"
+            f"# Built by `{command}` with handsim {handsim.__version__}"
             f" in {time.perf_counter() - t0:.0f} s"
             + ("" if grasps is None else f" (only grasps {list(grasps)} recomputed)")
             + ".\n"

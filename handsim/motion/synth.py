@@ -81,6 +81,28 @@ class SubjectProfile:
     opening: float
 
 
+@dataclass(frozen=True)
+class Motion:
+    """One trial's clean movement in hand15 coordinates, before the HUST read-out and
+    the noise (what :meth:`TrajectoryGenerator.subject_motions` returns).
+
+    object_index : the object's place (0..2) in the grasp's :data:`GRASP_OBJECTS` list.
+    time : (T,) s; q : (T, 15) rad, ``Hand.joint_names`` order (finger abductions too,
+    which the HUST set does not measure); onset_s, end_s : the movement's start and end.
+    """
+
+    subject: int
+    sex: str
+    grasp_id: int
+    object: str
+    object_index: int
+    repetition: int
+    time: np.ndarray
+    q: np.ndarray
+    onset_s: float
+    end_s: float
+
+
 def minimum_jerk(tau: np.ndarray) -> np.ndarray:
     """Flash & Hogan (1985) minimum-jerk position profile on tau in [0, 1]."""
     t = np.clip(tau, 0.0, 1.0)
@@ -101,6 +123,12 @@ class TrajectoryGenerator:
         or "gaussian" (N(0, noise_deg²/3): the same variance).
     noise_deg : noise amplitude (deg); 5 as seed 000.
     seed : base seed.
+    pairs : (grasp, object) pairs to generate instead of ``grasps`` × their objects
+        (``grasps`` and ``objects_per_grasp`` are then ignored); the i-th pair takes
+        object index 3 + i in the trial's seed sequence, so its motions differ from
+        the default pairs'.
+    table : the final-posture CSV (the format of
+        :func:`handsim.motion.postures.build_table`) to read; None: the shipped one.
     """
 
     def __init__(
@@ -114,6 +142,8 @@ class TrajectoryGenerator:
         noise: str = "uniform",
         noise_deg: float = 5.0,
         seed: int = 0,
+        pairs: Sequence[tuple[int, str]] | None = None,
+        table: str | None = None,
     ):
         self.n_subjects = n_subjects
         self.grasps = grasps
@@ -123,6 +153,8 @@ class TrajectoryGenerator:
         self.noise = noise
         self.noise_deg = noise_deg
         self.seed = seed
+        self.pairs = pairs
+        self.table = table
 
     def get_params(self) -> dict:
         return {
@@ -134,6 +166,8 @@ class TrajectoryGenerator:
             "noise": self.noise,
             "noise_deg": self.noise_deg,
             "seed": self.seed,
+            "pairs": None if self.pairs is None else [[int(g), str(o)] for g, o in self.pairs],
+            "table": self.table,
         }
 
     def _validate(self) -> tuple[int, ...]:
@@ -189,21 +223,47 @@ class TrajectoryGenerator:
         return out
 
     def subject_trials(self, i: int, grasps: Sequence[int] | None = None) -> list[Trial]:
+        """Subject ``i``'s trials: each :meth:`subject_motions` movement read out in the
+        HUST joint set with the noise."""
+        return [self._readout(m) for m in self.subject_motions(i, grasps)]
+
+    def motions(self) -> list[Motion]:
+        """Every trial's clean movement in hand15 coordinates, subject by subject."""
+        grasps = self._validate()
+        out = []
+        for i in range(1, self.n_subjects + 1):
+            out.extend(self.subject_motions(i, grasps))
+        return out
+
+    def subject_motions(self, i: int, grasps: Sequence[int] | None = None) -> list[Motion]:
+        """Subject ``i``'s movements in hand15 coordinates (no read-out, no noise): the
+        same motions :meth:`subject_trials` reads out."""
         grasps = self._validate() if grasps is None else grasps
         hand = load_hand("hand15")
         basis = santello(hand=hand).truncate(5)
-        table = load_table()
+        table = load_table(self.table)
         prof = self.subject(i)
         finger_of = np.array([_finger_index(n) for n in hand.joint_names])
         out = []
-        for g in grasps:
-            for k, obj in enumerate(GRASP_OBJECTS[g][: self.objects_per_grasp]):
-                q_final0 = table.posture(g, obj, prof.hand_scale)
-                for rep in range(1, self.repetitions + 1):
-                    out.append(self._trial(hand, basis, prof, finger_of, g, k, obj, rep, q_final0))
+        for g, k, obj in self._pairs(grasps):
+            q_final0 = table.posture(g, obj, prof.hand_scale)
+            for rep in range(1, self.repetitions + 1):
+                out.append(self._motion(hand, basis, prof, finger_of, g, k, obj, rep, q_final0))
         return out
 
-    def _trial(self, hand, basis, prof, finger_of, g, k, obj, rep, q_final0) -> Trial:
+    def _pairs(self, grasps: Sequence[int]) -> list[tuple[int, int, str]]:
+        """(grasp, object index, object) of every movement kind generated."""
+        if self.pairs is not None:
+            return [
+                (check_grasp_id(g, "pairs"), 3 + i, str(o)) for i, (g, o) in enumerate(self.pairs)
+            ]
+        return [
+            (g, k, obj)
+            for g in grasps
+            for k, obj in enumerate(GRASP_OBJECTS[g][: self.objects_per_grasp])
+        ]
+
+    def _motion(self, hand, basis, prof, finger_of, g, k, obj, rep, q_final0) -> Motion:
         d = DISTRIBUTIONS
         rng = np.random.default_rng([self.seed, prof.subject, g, k, rep])
         z = prof.style_z + rng.normal(0.0, d["trial_sd"])
@@ -234,23 +294,40 @@ class TrajectoryGenerator:
             late = np.clip((tau - 0.75) / 0.25, 0.0, 1.0)
             q = q + amp * np.sin(np.pi * late) * travel
         q = np.clip(q, hand.lower, hand.upper)
-        angles = from_hand15(q)
-        noise_rng = np.random.default_rng([self.seed, prof.subject, g, k, rep, 1])
+        return Motion(
+            subject=prof.subject,
+            sex=prof.sex,
+            grasp_id=g,
+            object=obj,
+            object_index=k,
+            repetition=rep,
+            time=t,
+            q=q,
+            onset_s=float(onset),
+            end_s=float(onset + dur),
+        )
+
+    def _readout(self, m: Motion) -> Trial:
+        """The movement in the HUST joint set plus seed 000's glove noise."""
+        angles = from_hand15(m.q)
+        noise_rng = np.random.default_rng(
+            [self.seed, m.subject, m.grasp_id, m.object_index, m.repetition, 1]
+        )
         amp = np.radians(self.noise_deg)
         if self.noise == "uniform":
             angles = angles + noise_rng.uniform(-amp, amp, size=angles.shape)
         else:
             angles = angles + noise_rng.normal(0.0, amp / np.sqrt(3.0), size=angles.shape)
         return Trial(
-            subject=prof.subject,
-            sex=prof.sex,
-            grasp_id=g,
-            object=obj,
-            repetition=rep,
-            time=t,
+            subject=m.subject,
+            sex=m.sex,
+            grasp_id=m.grasp_id,
+            object=m.object,
+            repetition=m.repetition,
+            time=m.time,
             angles=angles,
-            onset_s=float(onset),
-            end_s=float(onset + dur),
+            onset_s=m.onset_s,
+            end_s=m.end_s,
         )
 
 
