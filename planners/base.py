@@ -25,6 +25,7 @@ REGISTRY: dict[str, str] = {
     "synergy": "planners.synergy:SynergyPlanner",
     "anneal": "planners.anneal:AnnealPlanner",
     "energy": "planners.energy:EnergyPlanner",
+    "primitives": "planners.primitives:PrimitivesPlanner",
 }
 
 

@@ -36,6 +36,7 @@ FAST = {
         "solve_iters": 20,
         "n_reassign": 1,
     },
+    "primitives": {"n_candidates": 8},
 }
 
 #: A bad value for one parameter of each planner, and the message it must give.
@@ -43,6 +44,7 @@ BAD = {
     "synergy": ("k", 0, "k must be an integer from 1 to 15, got 0"),
     "anneal": ("contact_model", "squishy", "contact_model must be one of ['hard', 'soft'], "),
     "energy": ("mu", -0.1, "mu must be a finite number >= 0, got -0.1"),
+    "primitives": ("squeeze", -1.0, "squeeze must be a finite number >= 0, got -1.0"),
 }
 
 UNGRASPABLE = ("primitive:box:1,1,1:50", "primitive:sphere:0.0015:0.0001")
@@ -53,8 +55,8 @@ def can():
     return load("ycb:005_tomato_soup_can")
 
 
-def test_the_registry_lists_the_three_planners():
-    assert planners.available() == ["synergy", "anneal", "energy"]
+def test_the_registry_lists_the_four_planners():
+    assert planners.available() == ["synergy", "anneal", "energy", "primitives"]
     assert set(FAST) == set(BAD) == set(planners.available())
 
 

@@ -1,0 +1,405 @@
+"""The ``primitives`` planner: seed 003's learnt grasp movement, executed by the hand.
+
+For an object (any mesh):
+
+1. **Descriptor → trajectory.** The shape descriptor (:mod:`handsim.objects.curvature`:
+   A ≥ B ≥ H, ratios, curvature) and its seed category go through the category's GPs
+   (:class:`planners.primitives.model.PrimitivesModel`): the synergy-input trajectory
+   w(φ) of the movement and its predictive standard deviation. The hand's joint path
+   is q(φ) = q̄ + S w(φ) in the model's primitives.
+2. **Placement by the category's approach rule** (:data:`planners.primitives.tasks.APPROACH`):
+   the object's principal axes along the rule's palm axes (side for prolate objects,
+   from the top for disks and oblate ones, lateral for small thin ones), its centre
+   at the rule's grasp point of the predicted final posture, then the hand backed off
+   along its palm normal until its pre-grasp posture — the most open posture of the
+   predicted movement — clears the object by ``clearance``.
+3. **Approach and closing along the trajectory.** The wrist moves along the palm
+   normal to the first contact (:func:`planners.closing.approach`); the fingers then
+   follow the predicted path from the pre-grasp posture to the final one and on by
+   ``squeeze`` of that travel, with SynGrasp's adaptive closing
+   (:func:`planners.closing.close_hand`: a finger stops where it touches). The path is
+   a one-input "basis" (:class:`PathBasis`) whose input runs along the trajectory.
+4. **Force closure and certification** as every closing planner: ≥ 3 contacts with
+   the thumb opposed, the search metrics, ranking by force closure then ε and volume,
+   the exact-penetration certificate (pushed out along the same path when over
+   1 mm), every metric for the grasps returned.
+
+Candidates: the GP mean placed four ways (the four proper half-turn flips of the
+object's frame), then draws of the trajectory (each input shifted by a standard
+normal times ``sample_sd`` times its predictive standard deviation, the same shift at
+every phase) in the same four placements; planning stops when ``n_grasps`` grasps
+have force closure. There is no search beyond these ``n_candidates`` executions.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import replace
+from typing import ClassVar
+
+import numpy as np
+
+from handsim.config import DEFAULT_MU
+from handsim.grasp import Grasp, PlanResult, StageRecord
+from handsim.motion.primitives import N_FRAMES
+from handsim.objects.curvature import shape_features
+from handsim.objects.descriptor import describe
+from planners.base import check_n_grasps
+from planners.closing import (
+    CloseSettings,
+    ClosingPlanner,
+    approach,
+    certify,
+    close_hand,
+    extract_contacts,
+    min_clearance,
+    object_frame,
+    opposition,
+    size_reason,
+)
+from planners.params import CONTACT_MODEL, MU, Float, Int, K, Positive, Rule
+from planners.primitives.model import resolve_model
+from planners.primitives.tasks import APPROACH, Approach
+
+log = logging.getLogger(__name__)
+
+#: The four proper half-turn flips of the palm frame (diagonal signs, det +1).
+FLIPS = np.array([[1, 1, 1], [-1, -1, 1], [-1, 1, -1], [1, -1, -1]], dtype=float)
+#: The pre-grasp is the most open posture of the predicted movement before this phase.
+PRE_PHASE_MAX = 0.7
+#: A finger "closes" in the movement when its MCP or PIP travels more than this (rad).
+MOVING = np.radians(10.0)
+#: Retreat step and the most steps when backing the hand off the object (m).
+RETREAT_STEP = 4e-3
+RETREAT_STEPS = 60
+
+
+class PathBasis:
+    """A joint path as a one-input basis: what :func:`planners.closing.close_hand` and
+    :func:`planners.closing.certify` read of a synergy basis (``k`` and ``to_joints``).
+
+    path : (M, 15) postures (rad) from the pre-grasp (s = 0) to the predicted final
+    posture (s = 1), piecewise linear in s; past s = 1 the posture moves on along the
+    whole travel (final − pre-grasp). The input is z = −s, so that −z1 closes the
+    hand as with every basis of the project.
+    """
+
+    k = 1
+
+    def __init__(self, path: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+        self.path = np.asarray(path, float)
+        self.lower = lower
+        self.upper = upper
+        self.travel = self.path[-1] - self.path[0]
+
+    def to_joints(self, z) -> tuple[np.ndarray, np.ndarray]:
+        s = -float(np.asarray(z, float).reshape(-1)[0])
+        m = self.path.shape[0] - 1
+        if s >= 1.0:
+            q = self.path[-1] + (s - 1.0) * self.travel
+        else:
+            x = max(s, 0.0) * m
+            i = min(int(x), m - 1)
+            q = self.path[i] + (x - i) * (self.path[i + 1] - self.path[i])
+        qc = np.clip(q, self.lower, self.upper)
+        return qc, np.asarray(np.any(qc != q))
+
+
+def palm_rotation(axes: np.ndarray, orient: str, flip: np.ndarray) -> np.ndarray:
+    """object_from_palm rotation: principal axes (columns, longest first) along the
+    palm axes ``orient``, then a half-turn flip (3,) of the palm frame."""
+    r = np.zeros((3, 3))
+    for i, ax in enumerate(orient):
+        r[:, "xyz".index(ax)] = axes[:, i]
+    if np.linalg.det(r) < 0:
+        r[:, "xyz".index(orient[2])] *= -1
+    return r * flip[None, :]
+
+
+def grasp_point(hand, rule: Approach, q_pre: np.ndarray, q_final: np.ndarray) -> np.ndarray:
+    """(3,) the rule's grasp point in the palm frame at the final posture."""
+    kp, _ = hand.keypoints(q_final)
+    names = hand.keypoint_names
+    thumb = kp[names.index("thumb_tip")]
+    if rule.place == "side":
+        pip = hand.link_poses(q_final)[hand.link_names.index("index_pip_link"), :3, 3]
+        return 0.5 * (thumb + pip)
+    joints = hand.joint_names
+    moving = [
+        kp[names.index(f"{f}_tip")]
+        for f in ("index", "middle", "ring", "little")
+        if max(
+            abs(q_final[joints.index(f"{f}_{j}")] - q_pre[joints.index(f"{f}_{j}")])
+            for j in ("mcp", "pip")
+        )
+        > MOVING
+    ]
+    if not moving:
+        moving = [kp[names.index("middle_tip")]]
+    return 0.5 * (thumb + np.mean(moving, axis=0))
+
+
+def pre_index(hand, path: np.ndarray, phase: np.ndarray) -> int:
+    """The frame of the most open posture (least finger MCP + PIP flexion) before
+    :data:`PRE_PHASE_MAX`."""
+    cols = [
+        i
+        for i, n in enumerate(hand.joint_names)
+        if n.endswith(("_mcp", "_pip")) and not n.startswith("thumb")
+    ]
+    flex = path[:, cols].sum(axis=1)
+    early = np.flatnonzero(phase <= PRE_PHASE_MAX)
+    return int(early[np.argmin(flex[early])])
+
+
+class PrimitivesPlanner(ClosingPlanner):
+    """Seed 003's hand primitives as a planner (module docstring).
+
+    Parameters
+    ----------
+    model : a primitives model file (``handsim primitives fit``); None: the shipped one.
+    k, basis : the synergy basis the grasps are scored and simulated in (its first
+        synergy is the simulator's squeeze); the movement itself lives in the model's
+        primitives.
+    n_candidates : executions at most (placements × trajectory draws).
+    clearance : the pre-grasp posture's clearance before the approach (m).
+    squeeze : how far past the predicted final posture the closing reference goes,
+        as a share of the pre-grasp → final travel (fingers stop at contact).
+    sample_sd : scale of the trajectory draws, in predictive standard deviations.
+    close_step : path-parameter step of the closing (the path runs over 1 + squeeze).
+    mu, contact_model : friction coefficient and contact model of the grasps.
+    """
+
+    name = "primitives"
+    rules: ClassVar[dict[str, Rule]] = {
+        "model": Rule("str", optional=True),
+        "k": K,
+        "basis": Rule("str"),
+        "n_candidates": Int(1),
+        "clearance": Float(0.0, unit="m"),
+        "squeeze": Float(0.0),
+        "sample_sd": Float(0.0),
+        "close_step": Positive(),
+        "mu": MU,
+        "contact_model": CONTACT_MODEL,
+    }
+
+    def __init__(
+        self,
+        *,
+        model: str | None = None,
+        k: int = 4,
+        basis: str = "santello",
+        n_candidates: int = 8,
+        clearance: float = 0.003,
+        squeeze: float = 1.0,
+        sample_sd: float = 1.0,
+        close_step: float = 0.04,
+        mu: float = DEFAULT_MU,
+        contact_model: str = "hard",
+    ):
+        self.model = model
+        self.k = k
+        self.basis = basis
+        self.n_candidates = n_candidates
+        self.clearance = clearance
+        self.squeeze = squeeze
+        self.sample_sd = sample_sd
+        self.close_step = close_step
+        self.mu = mu
+        self.contact_model = contact_model
+
+    def _settings(self) -> CloseSettings:
+        return replace(CloseSettings(), close_step=self.close_step, close_span=1.0 + self.squeeze)
+
+    def _place(self, hand, obj, rule: Approach, axes, flip, q_pre, q_final) -> np.ndarray:
+        """object_from_palm of the pre-grasp: rule orientation, grasp point on the
+        object's centre, backed off until the pre-grasp posture clears the object."""
+        t = np.eye(4)
+        t[:3, :3] = palm_rotation(axes, rule.orient, flip)
+        t[:3, 3] = -t[:3, :3] @ grasp_point(hand, rule, q_pre, q_final)
+        back = t[:3, 2] * RETREAT_STEP  # palm +z: away from the object
+        for _ in range(RETREAT_STEPS):
+            if min_clearance(hand, obj, q_pre, t) > self.clearance:
+                break
+            t[:3, 3] += back
+        return t
+
+    def _execute_path(self, hand, obj, run, path_basis: PathBasis, t_pre: np.ndarray):
+        """Approach and closing along the path; ``((t, CloseResult, Contacts), "")`` or
+        ``(None, reason)``."""
+        q_pre, _ = path_basis.to_joints(np.zeros(1))
+        t_contact, why = approach(hand, obj, q_pre, t_pre, run.settings)
+        if t_contact is None:
+            return None, why
+        result = close_hand(
+            hand, obj, path_basis, np.zeros(1), t_contact, -np.ones(1), run.settings
+        )
+        contacts = extract_contacts(
+            hand, obj, result, t_contact, run.settings, run.mu, run.contact_model
+        )
+        if contacts.n < 3:
+            return None, f"closing made {contacts.n} contact(s), need >= 3"
+        if not opposition(contacts):
+            return None, "no thumb opposition among the contacts"
+        if result.penetration > run.settings.max_penetration + 1e-6:
+            return None, f"penetration {result.penetration * 1e3:.2f} mm after closing"
+        return (t_contact, result, contacts), ""
+
+    def _candidate(self, hand, obj, pred, prim, axes, i, rng):
+        """The i-th candidate's path and pre-grasp pose, and its record's scores."""
+        phase = np.linspace(0.0, 1.0, N_FRAMES)
+        offset = None
+        if i >= len(FLIPS):
+            offset = rng.normal(scale=self.sample_sd, size=pred.mean.shape[1])[None, :] * pred.sd
+        path = prim.to_joints(pred.dense(phase, offset))
+        j = pre_index(hand, path, phase)
+        basis = PathBasis(path[j:], hand.lower, hand.upper)
+        t_pre = self._place(
+            hand, obj, APPROACH[pred.category], axes, FLIPS[i % len(FLIPS)], path[j], path[-1]
+        )
+        return basis, t_pre, {"candidate": float(i), "pre_phase": float(phase[j])}
+
+    def plan(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
+        """Ranked grasps (best first), with the reason when fewer than ``n_grasps``.
+
+        Long because the four steps of the module docstring read top to bottom; split,
+        they would pass a dozen locals between them."""
+        n_grasps = check_n_grasps(n_grasps)
+        self.check_params()
+        t_start = time.perf_counter()
+        too = size_reason(obj)
+        if too:
+            return PlanResult((), too)
+        run = replace(self._new_run(), settings=self._settings())
+        model = resolve_model(self.model)
+        prim = model.primitives
+        descriptor = getattr(obj, "descriptor", None) or describe(obj.mesh.convex_hull)
+        features = shape_features(obj.mesh, descriptor)
+        pred = model.predict(features)
+        axes, _ = object_frame(obj)
+        rng = np.random.default_rng(seed)
+        predict_time = time.perf_counter() - t_start
+        found: list[tuple] = []
+        reasons: dict[str, int] = {}
+        for i in range(self.n_candidates):
+            if sum(bool(f[4].force_closure) for f in found) >= n_grasps:
+                break
+            t0 = time.perf_counter()
+            path_basis, t_pre, scores = self._candidate(hand, obj, pred, prim, axes, i, rng)
+            executed, why = self._execute_path(hand, obj, run, path_basis, t_pre)
+            if executed is None:
+                reasons[why] = reasons.get(why, 0) + 1
+                continue
+            report = self._score(hand, obj, run, *executed)
+            found.append((path_basis, t_pre, executed, scores, report, time.perf_counter() - t0))
+        found.sort(key=lambda f: (bool(f[4].force_closure), *self._key(f[4])), reverse=True)
+        grasps: list[Grasp] = []
+        for path_basis, t_pre, executed, scores, report, dt in found:
+            if len(grasps) >= n_grasps:
+                break
+            tc = time.perf_counter()
+            certified, pen, why = certify(
+                hand,
+                obj,
+                path_basis,
+                executed,
+                np.zeros(1),
+                run.settings,
+                run.mu,
+                run.contact_model,
+            )
+            if certified is None:
+                reasons[why] = reasons.get(why, 0) + 1
+                continue
+            if certified[0] is not executed[0]:  # pushed out: contacts and scores change
+                report = self._score(hand, obj, run, *certified)
+            grasp = self._record(
+                hand,
+                obj,
+                run,
+                pred,
+                path_basis,
+                t_pre,
+                certified,
+                report,
+                scores,
+                (predict_time, dt, time.perf_counter() - tc),
+                pen.depth,
+            )
+            grasps.append(self._complete(hand, obj, run, grasp))
+        reason = ""
+        if not grasps:
+            detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
+            reason = (
+                f"no grasp from {self.n_candidates} candidates (category {pred.category}): {detail}"
+            )
+        elif len(grasps) < n_grasps:
+            reason = f"found {len(grasps)} of {n_grasps} grasps"
+        log.info(
+            "primitives planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start
+        )
+        return PlanResult(tuple(grasps), reason, {"category": float(pred.category)})
+
+    def _record(
+        self, hand, obj, run, pred, path_basis, t_pre, executed, report, scores, times, depth
+    ):
+        """The Grasp of an executed candidate, with its three-stage trace."""
+        t_contact, result, contacts = executed
+        predict_time, execute_time, certify_time = times
+        q_pre = path_basis.path[0]
+        z_of = run.basis.to_synergy
+        key = self._key(report)
+        pre = StageRecord(
+            "pre_grasp",
+            t_pre,
+            q_pre,
+            z_of(q_pre),
+            {**scores, "category": float(pred.category), "mean_sd": float(pred.sd.mean())},
+            predict_time,
+        )
+        contact = StageRecord(
+            "contact",
+            t_contact,
+            result.q,
+            z_of(result.q),
+            {
+                "n_contacts": float(contacts.n),
+                "penetration_mm": result.penetration * 1e3,
+                "epsilon_l1": key[0],
+                "gws_volume": key[1],
+            },
+            execute_time,
+        )
+        fc = StageRecord(
+            "force_closure",
+            t_contact,
+            result.q,
+            z_of(result.q),
+            {
+                "epsilon_l1": key[0],
+                "gws_volume": key[1],
+                "force_closure": float(bool(report.force_closure)),
+            },
+            certify_time,
+        )
+        return self._grasp(
+            hand,
+            obj,
+            run,
+            object_from_palm=t_contact,
+            q=result.q,
+            z=z_of(result.q_ref),
+            object_from_pregrasp=t_pre,
+            q_pregrasp=q_pre,
+            contacts=contacts,
+            metrics=report,
+            penetration=depth,
+            trace=(pre, contact, fc),
+            stage_times={
+                "pre_grasp": predict_time,
+                "contact": execute_time,
+                "force_closure": certify_time,
+            },
+        )
