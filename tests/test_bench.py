@@ -179,7 +179,7 @@ def test_default_and_quick_configs():
     labels = [p.label for p in cfg.planners]
     targets = [p.target for p in cfg.planners]
     assert {t.removesuffix("-physics") for t in targets} <= set(base.available())
-    assert labels == ["synergy", "synergy-physics", "energy", "anneal"]
+    assert labels == ["synergy", "synergy-physics", "energy", "anneal", "primitives"]
     physics = next(p for p in cfg.planners if p.label == "synergy-physics")
     assert physics.target == "synergy-physics" and physics.params == {}
     assert next(p for p in cfg.planners if p.label == "anneal").params == {"steps": 300}

@@ -64,7 +64,7 @@ QUICK_KEYS = {"objects", "grasps", "seeds"}
 QUICK_MAX_OBJECTS = 6
 
 #: The embedded default (``handsim bench`` with no config): six shape families, the
-#: three planners, the synergy planner also with physics in the loop, anneal on a short
+#: four planners, the synergy planner also with physics in the loop, anneal on a short
 #: budget (300 steps; GraspIt!'s default is 70,000).
 DEFAULT: dict[str, Any] = {
     "name": "default-quick",
@@ -85,6 +85,7 @@ DEFAULT: dict[str, Any] = {
         {"name": "synergy-physics"},  # handsim.pipeline.PhysicsRanked around it
         {"name": "energy"},
         {"name": "anneal", "params": {"steps": 300}},
+        {"name": "primitives"},  # seed 003: descriptor -> GP -> trajectory, no search
     ],
 }
 

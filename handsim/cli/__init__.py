@@ -34,6 +34,7 @@ COMMAND_MODULES = (
     "report",
     "motion",
     "intent",
+    "primitives",
     "glove",
 )
 
