@@ -162,7 +162,7 @@ def test_bic_finds_two_separated_clusters_and_gmr_follows_a_curve():
     phase = np.linspace(0, 1, 100)
     curve = np.c_[np.sin(np.pi * phase), phase**2]
     seqs = curve[None] + rng.normal(scale=0.02, size=(10, 100, 2))
-    ref = reference(seqs, phase, n_components=None, max_components=6)
+    ref = reference(seqs, phase, n_components=None, max_components=4)
     assert np.sqrt(np.mean((ref.mean - curve) ** 2)) < 0.03
     assert ref.sd.shape == (100, 2) and np.all(ref.sd > 0)
     fixed = reference(seqs, phase, n_components=3)

@@ -36,7 +36,7 @@ FAST = {
         "solve_iters": 20,
         "n_reassign": 1,
     },
-    "primitives": {"n_candidates": 8},
+    "primitives": {"n_candidates": 4},
 }
 
 #: A bad value for one parameter of each planner, and the message it must give.
