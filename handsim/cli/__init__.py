@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "report",
     "motion",
     "intent",
+    "primitives",
     "glove",
     "robustness",
 )
