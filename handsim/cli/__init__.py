@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "motion",
     "intent",
     "glove",
+    "graspclass",
 )
 
 
