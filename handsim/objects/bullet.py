@@ -52,7 +52,7 @@ def create_body(
 
     shape = _shape_args(obj)
     col = p.createCollisionShape(**shape, physicsClientId=client)
-    vis = p.createVisualShape(**shape, rgbaColor=rgba, physicsClientId=client)
+    vis = p.createVisualShape(**_visual_args(shape), rgbaColor=rgba, physicsClientId=client)
     if col < 0:
         raise HandsimError(f"PyBullet could not create a collision shape for {obj.spec}")
     t = np.eye(4) if world_from_object is None else np.asarray(world_from_object, dtype=float)
@@ -88,6 +88,16 @@ def _shape_args(obj: GraspObject) -> dict:
     if kind == "box":
         return {"shapeType": p.GEOM_BOX, "halfExtents": [0.5 * d for d in dims]}
     return {"shapeType": p.GEOM_CYLINDER, "radius": dims[0], "height": dims[1]}
+
+
+def _visual_args(shape: dict) -> dict:
+    """createVisualShape names a cylinder's height ``length`` (createCollisionShape:
+    ``height``); passing ``height`` raised a TypeError for every cylinder primitive."""
+    if "height" not in shape:
+        return shape
+    out = dict(shape)
+    out["length"] = out.pop("height")
+    return out
 
 
 def rest_pose(obj: GraspObject) -> np.ndarray:
