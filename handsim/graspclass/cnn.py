@@ -25,6 +25,7 @@ and XLA runs one thread (:mod:`handsim.graspclass.jaxcpu`).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -111,9 +112,12 @@ def _loss(model, x, y, key):
     return optax.softmax_cross_entropy_with_integer_labels(logits, y).mean()
 
 
-def _chunk_fn(optimiser, n_steps: int, batch_size: int):
-    """A jitted run of ``n_steps`` Adam steps (lax.scan): (model, state, key, x, y) ->
-    (model, state, mean loss)."""
+@functools.lru_cache(maxsize=8)
+def _chunk_fn(learning_rate: float, iterations: int, n_steps: int, batch_size: int):
+    """(optimiser, run): Adam on a cosine schedule, and a jitted run of ``n_steps`` of
+    its steps (lax.scan): (model, state, key, x, y) -> (model, state, mean loss).
+    Cached, so that fits with the same schedule and shapes reuse XLA's compilation."""
+    optimiser = optax.adam(optax.cosine_decay_schedule(learning_rate, iterations))
 
     @eqx.filter_jit
     def run(model, opt_state, key, x, y):
@@ -133,7 +137,7 @@ def _chunk_fn(optimiser, n_steps: int, batch_size: int):
         (params, opt_state), losses = jax.lax.scan(step, (params, opt_state), keys)
         return eqx.combine(params, static), opt_state, losses.mean()
 
-    return run
+    return optimiser, run
 
 
 @eqx.filter_jit
@@ -159,8 +163,8 @@ class GraspTypeClassifier:
         self,
         *,
         iterations: int = 2000,
-        batch_size: int = 128,
-        learning_rate: float = 3e-3,
+        batch_size: int = 64,
+        learning_rate: float = 2e-3,
         dropout: float = 0.5,
         features: tuple[int, int] = (32, 64),
         hidden: int = 1024,
@@ -231,10 +235,13 @@ class GraspTypeClassifier:
         key = jax.random.PRNGKey(self.seed)
         key, k_init = jax.random.split(key)
         model = SeedCNN(self.classes_.size, self.features, self.hidden, self.dropout, key=k_init)
-        schedule = optax.cosine_decay_schedule(self.learning_rate, self.iterations)
-        optimiser = optax.adam(schedule)
+        optimiser, run = _chunk_fn(
+            float(self.learning_rate),
+            int(self.iterations),
+            int(self.eval_every),
+            int(self.batch_size),
+        )
         opt_state = optimiser.init(eqx.filter(model, eqx.is_array))
-        run = _chunk_fn(optimiser, self.eval_every, self.batch_size)
         monitor = np.random.default_rng(self.seed).choice(len(y), min(len(y), 4000), replace=False)
         rows, train_s = [], 0.0
         for it in range(self.eval_every, self.iterations + 1, self.eval_every):
@@ -272,7 +279,8 @@ class GraspTypeClassifier:
 
     def predict(self, frames) -> np.ndarray:
         """(n,) Feix numbers."""
-        return self.classes_[np.argmax(self.predict_proba(frames), axis=1)]
+        proba = self.predict_proba(frames)
+        return self.classes_[np.argmax(proba, axis=1)]
 
 
 #: Inference batches are padded to these sizes so that XLA compiles a few shapes only.
