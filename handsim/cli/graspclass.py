@@ -118,7 +118,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def run_control(args: argparse.Namespace) -> int:
-    from handsim.graspclass.control import run_control_study
+    from handsim.graspclass.control_study import run_control_study
 
     summary = run_control_study(
         args.out,
