@@ -5,8 +5,8 @@
 - ``confusion.csv`` (long form: problem, split, model, level, true, predicted,
   count) and ``confusion_<problem>_<split>.png`` (the CNN, frames and trials).
 - ``phase.csv`` + ``phase.png``: frame accuracy by tenth of the movement.
-- ``synergy_variance.csv`` + ``synergy_variance.png`` (Fig. 5b), ``synergy_r2_joint.csv``,
-  ``synergy_r2_type.csv``, ``synergy_r2.png``.
+- ``synergy_variance.csv`` (Fig. 5b), ``synergy_r2_joint.csv``, ``synergy_r2_type.csv``
+  and ``synergy_r2.png`` (the variance per component beside the R² per joint).
 - ``manifest.json``: arguments, seed, versions, git commit, numerics.
 """
 
