@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from handsim.cli.options import add_sim_options
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -68,6 +70,7 @@ def register(subparsers) -> None:
     c.add_argument("--objects", default="all", help="primitives | catalogue | all")
     c.add_argument("--fraction", type=float, default=0.5, help="share of the motion seen")
     c.add_argument("--protocol", default="disturb", help="disturb | lift")
+    add_sim_options(c)
     c.add_argument("--iterations", type=int, default=2000, help="CNN training iterations")
     c.add_argument("--seed", type=int, default=0)
     c.set_defaults(func=run_control)
@@ -130,6 +133,7 @@ def run_control(args: argparse.Namespace) -> int:
         iterations=args.iterations,
         seed=args.seed,
         progress=lambda msg: print(msg, file=sys.stderr),
+        preset=args.preset,
     )
     for row in summary:
         print(f"{row['objects']}: {row['held']}/{row['trials']} held ({row['held_pct']} %)")

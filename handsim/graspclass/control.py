@@ -37,6 +37,7 @@ from handsim.hand import Hand
 from handsim.motion.taxonomy import GRASP_OBJECTS
 from handsim.motion.trials import Trial, to_hand15
 from handsim.objects import load
+from handsim.sim.config import SimConfig
 from handsim.sim.heuristic import PALM_FACE_Z, close_fingers
 from handsim.sim.result import SimResult
 from handsim.sim.validate import validate
@@ -151,12 +152,16 @@ def execute(
     protocol: str = "disturb",
     placement: Placement | None = None,
     observer=None,
+    preset: str = "strict",
 ) -> tuple[Grasp, SimResult]:
     """Place, close and simulate one synergy posture on the object ``spec``
-    (``placement`` by default that of the object, :func:`placement_for`)."""
+    (``placement`` by default that of the object, :func:`placement_for`) under the
+    simulator's ``preset`` (:meth:`handsim.sim.config.SimConfig.preset`)."""
+    config = SimConfig.preset(preset)
     obj = load(spec)
     if placement is None:
         names = {v: k for k, v in PRIMITIVES.items()}
         placement = placement_for(names.get(spec, spec))
     grasp = synergy_grasp(hand, obj, q_synergy, placement)
-    return grasp, validate(hand, obj, grasp, protocol=protocol, seed=0, observer=observer)
+    result = validate(hand, obj, grasp, protocol=protocol, seed=0, config=config, observer=observer)
+    return grasp, result

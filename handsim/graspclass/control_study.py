@@ -79,6 +79,7 @@ def run_trials(
     protocol: str = "disturb",
     hand: Hand | None = None,
     progress: Callable[[str], None] | None = None,
+    preset: str = "strict",
 ) -> list[dict]:
     """One row per (trial, object): prediction, confidence and the sim verdict."""
     if objects not in ctl.OBJECT_SETS:
@@ -93,7 +94,8 @@ def run_trials(
             key = (int(g), spec)
             if key not in cache:
                 t0 = time.perf_counter()
-                _, cache[key] = ctl.execute(hand, spec, controller.postures[int(g)], protocol)
+                posture = controller.postures[int(g)]
+                _, cache[key] = ctl.execute(hand, spec, posture, protocol, preset=preset)
                 r = cache[key]
                 say(f"type {g} posture on {name}: {'held' if r.success else 'failed'} "
                     f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
@@ -159,21 +161,25 @@ def run_control_study(
     iterations: int = 2000,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    preset: str = "strict",
 ) -> list[dict]:
-    """Fit, predict, simulate; write trials.csv, sims.csv, summary.csv/.md, manifest."""
+    """Fit, predict, simulate; write trials.csv, summary.csv/.md, manifest."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started, t0 = now(), time.perf_counter()
     hand = load_hand("hand15")
     trials = load_dataset(dataset, subjects)
     controller = fit_controller(trials, iterations, seed, hand)
-    rows = run_trials(controller, controller.test, objects, fraction, protocol, hand, progress)
+    rows = run_trials(
+        controller, controller.test, objects, fraction, protocol, hand, progress, preset
+    )
     summary = summarise(rows)
     write_csv(rows, out / "trials.csv")
     write_csv(summary, out / "summary.csv")
     text = (
-        f"# Classifier-driven grasps, {GROUP} ({protocol})\n\n{len(controller.test)} held-out "
-        f"trials (subjects never trained on), predicted from the first {100 * fraction:.0f} % "
+        f"# Classifier-driven grasps, {GROUP} ({protocol}, {preset})\n\n"
+        f"{len(controller.test)} held-out trials (subjects never trained on), predicted "
+        f"from the first {100 * fraction:.0f} % "
         "of their motion; each predicted type's synergy posture executed on the object of "
         f"the trial's true type.\n\n{markdown_table(summary)}\n"
     )
@@ -181,7 +187,8 @@ def run_control_study(
     postures = {g: np.degrees(q).round(2).tolist() for g, q in controller.postures.items()}
     write_manifest(
         {"command": "handsim graspclass control", "dataset": dataset, "subjects": subjects,
-         "objects": objects, "fraction": fraction, "protocol": protocol, "seed": seed,
+         "objects": objects, "fraction": fraction, "protocol": protocol, "preset": preset,
+         "seed": seed,
          "cnn": controller.classifier.get_params(), "postures_deg": postures,
          "placements": {k: vars(v) for k, v in ctl.PLACEMENTS.items()},
          "versions": versions(), "git": git_commit(), "machine": machine(),
