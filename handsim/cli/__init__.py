@@ -37,6 +37,7 @@ COMMAND_MODULES = (
     "intent",
     "primitives",
     "glove",
+    "graspclass",
     "robustness",
 )
 
