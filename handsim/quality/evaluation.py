@@ -16,7 +16,7 @@ from handsim.config import GRAVITY
 from handsim.contacts import Contacts, check_number, contact_jacobian
 from handsim.errors import HandsimError
 from handsim.grasp import Grasp
-from handsim.quality.closure import ClosureResult, force_closure
+from handsim.quality.closure import ClosureResult, force_closure_wrenches
 from handsim.quality.conic import GripResult, SocEpsilonResult, epsilon_soc, min_grip_force
 from handsim.quality.hull import HullResult, hull_metrics
 from handsim.quality.indices import kinematic_indices
@@ -129,15 +129,22 @@ def _wrench_space_metrics(
 ) -> tuple[ClosureResult, HullResult, SocEpsilonResult, GripResult]:
     """Force closure, the L1 hull, the exact-cone epsilon and the grip force, in turn."""
     nan = math.nan
+    wrenches: list[np.ndarray] = []  # the primitive wrenches, built once for both
+
+    def W() -> np.ndarray:
+        if not wrenches:
+            wrenches.append(primitive_wrenches(contacts, centre, L, n_edges))
+        return wrenches[0]
+
     fc = runner.run(
         "force_closure",
         ClosureResult(False, nan, 0, "skipped"),
-        lambda: force_closure(contacts, centre, L, n_edges),
+        lambda: force_closure_wrenches(W()),
     )
     hull = runner.run(
         "hull",
         HullResult(nan, nan, "skipped"),
-        lambda: hull_metrics(primitive_wrenches(contacts, centre, L, n_edges)),
+        lambda: hull_metrics(W()),
     )
     soc = runner.run(
         "epsilon_soc",

@@ -121,6 +121,14 @@ class SimConfig:
         contacts (m): 0 by default (hard fingers, as the analysis), DexGraspBench's
         0.02 in its preset. Bullet adds the torsional row only with the rolling ones,
         so a value > 0 also sets rolling friction to 1e-6 m.
+    early_exit : stop as soon as the verdict is known (default): at the first push that
+        fails (the later ones are not simulated, nor reported), when the penetration
+        bound is exceeded (while closing: no push runs), and at the end of a push
+        whose object has settled (below). False simulates every push in full.
+    settled_window, settled_mm, settled_deg : a push ends early when over the last
+        ``settled_window`` seconds the object moved less than ``settled_mm`` and
+        ``settled_deg`` in the palm frame and that drift, continued to the end of the
+        push, stays short of both thresholds (``settled_window = 0``: never).
     disturb_time : duration (s) of each of the six 1-g disturbances.
     disturb_accel : acceleration (m/s²) of each disturbance (one g).
     max_displacement_mm, max_rotation_deg : success thresholds of ``disturb``.
@@ -165,6 +173,10 @@ class SimConfig:
     reference: str = "planned"
     max_run_penetration_mm: float = 5.0
     torsional_friction: float = 0.0
+    early_exit: bool = True
+    settled_window: float = 0.25
+    settled_mm: float = 0.1
+    settled_deg: float = 0.1
     disturb_time: float = 2.0
     disturb_accel: float = GRAVITY
     max_displacement_mm: float = 50.0
@@ -203,6 +215,9 @@ class SimConfig:
             "grip_safety",
             "max_run_penetration_mm",
             "torsional_friction",
+            "settled_window",
+            "settled_mm",
+            "settled_deg",
         )
         for name in nonneg:
             value = getattr(self, name)
@@ -274,4 +289,6 @@ PRESETS: dict[str, dict] = {
         "max_run_penetration_mm": float("inf"),
     },
     "dexgraspbench": {"mu": 0.6, "torsional_friction": 0.02, "disturb_time": 2.0},
+    # the strict verdict as it was before issue 17: every push in full, 100 iterations
+    "reference": {"early_exit": False, "solver_iterations": 100},
 }

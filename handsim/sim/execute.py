@@ -37,19 +37,26 @@ Observer = Callable[[StepEvent], None]
 
 
 class Monitor:
-    """Per-step bookkeeping: deepest hand-object penetration and NaN detection."""
+    """Per-step bookkeeping: deepest hand-object penetration and NaN detection.
 
-    def __init__(self, world: World, sim_hand: SimHand, sim_obj: SimObject):
+    ``exceeded`` turns True once the penetration is deeper than ``limit`` (m; the
+    run's bound, ``SimConfig.max_run_penetration_mm``): the grasp has failed then.
+    """
+
+    def __init__(
+        self, world: World, sim_hand: SimHand, sim_obj: SimObject, limit: float = math.inf
+    ):
         self.world, self.hand, self.obj = world, sim_hand, sim_obj
         self.max_penetration = 0.0
+        self.limit = float(limit)
+        self.exceeded = False
 
     def check(self) -> None:
-        contacts = self.world.contacts(self.hand, self.obj)
-        if contacts:
-            deepest = -min(c.distance for c in contacts)
-            self.max_penetration = max(self.max_penetration, deepest)
-        pos = self.obj.position()
-        if not np.all(np.isfinite(pos)):
+        deepest = self.world.deepest_contact(self.hand, self.obj)
+        if deepest > self.max_penetration:
+            self.max_penetration = deepest
+            self.exceeded = deepest > self.limit
+        if not self.obj.position_is_finite():
             raise SimulationError("object pose became NaN")
 
 

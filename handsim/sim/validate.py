@@ -152,7 +152,7 @@ def validate(
                 world_from_pre = (
                     world_from_pre @ _inv(world_from_object @ planned) @ (world_from_palm)
                 )
-            monitor = Monitor(world, sim_hand, sim_obj)
+            monitor = Monitor(world, sim_hand, sim_obj, cfg.max_run_penetration_mm / 1000.0)
             q_sq, caps = grip_targets(hand, obj, grasp, cfg, basis)
             execute_grasp(
                 world,
@@ -177,7 +177,10 @@ def validate(
             # strict: from the planned object pose relative to the planned palm
             planned_rel = _inv(world_from_palm) @ world_from_object
             reference = planned_rel if cfg.reference == "planned" else None
-            ok, reason, disp, rot = run(world, sim_hand, sim_obj, monitor, observer, reference)
+            if cfg.early_exit and monitor.exceeded:  # failed while closing: no pushes
+                ok, reason, disp, rot = True, "", {}, {}
+            else:
+                ok, reason, disp, rot = run(world, sim_hand, sim_obj, monitor, observer, reference)
             deepest = monitor.max_penetration * 1000.0
             if ok and deepest > cfg.max_run_penetration_mm:
                 ok = False
@@ -213,35 +216,30 @@ def validate(
 
 def _disturb(world, sim_hand, sim_obj, monitor, observer, reference=None):
     """The six pushes from the closed state; motion from ``reference`` (the planned
-    palm-from-object pose) or, when None, from the closed state itself."""
+    palm-from-object pose) or, when None, from the closed state itself.
+
+    With ``config.early_exit`` the run stops at the first direction that fails (the
+    verdict is known; later directions are not simulated, so not reported) and a push
+    ends as soon as its object has settled (:func:`_push`).
+    """
     cfg = world.config
     force_n = sim_obj.mass * cfg.disturb_accel
     disp, rot = {}, {}
     closed_time = world.time
     sim_time = 0.0
+    bad = []
     for name, direction in DIRECTIONS.items():
         with world.saved_state():
             start = _palm_from_object(sim_hand, sim_obj) if reference is None else reference
-            n = cfg.steps(cfg.disturb_time)
             f = force_n * np.asarray(direction)
-            d = r = 0.0
-            for i in range(n):
-                world.step(1, before_step=lambda _i, f=f: sim_obj.apply_force(f))
-                monitor.check()
-                if observer is not None:
-                    observer(StepEvent(f"disturb {name}", i, n, world, sim_hand, sim_obj))
-                if i % 8 == 7 or i == n - 1:
-                    d, r = relative_motion(start, _palm_from_object(sim_hand, sim_obj))
-                    if d >= cfg.max_displacement_mm or r >= cfg.max_rotation_deg:
-                        break  # this direction has failed: the rest would not change that
+            d, r = _push(world, sim_hand, sim_obj, monitor, observer, name, f, start)
             sim_time += world.time - closed_time
         disp[name], rot[name] = round(d, 3), round(r, 3)
+        if d >= cfg.max_displacement_mm or r >= cfg.max_rotation_deg:
+            bad.append(name)
+        if cfg.early_exit and (bad or monitor.exceeded):
+            break
     world.time = closed_time + sim_time
-    bad = [
-        k
-        for k in DIRECTIONS
-        if disp[k] >= cfg.max_displacement_mm or rot[k] >= cfg.max_rotation_deg
-    ]
     if bad:
         worst = max(bad, key=lambda k: disp[k] / cfg.max_displacement_mm)
         return (
@@ -254,6 +252,65 @@ def _disturb(world, sim_hand, sim_obj, monitor, observer, reference=None):
             rot,
         )
     return True, "", disp, rot
+
+
+#: Steps between two measurements of the object's motion during a push.
+CHECK_EVERY = 8
+
+
+def _push(world, sim_hand, sim_obj, monitor, observer, name, f, start):
+    """One push of force ``f`` (N, world frame); (displacement mm, rotation deg) from
+    ``start`` where it ended.
+
+    It ends when its time is up, when the motion reaches a failure threshold, or (with
+    ``config.early_exit`` and ``settled_window > 0``) when the object has *settled*:
+    over the last ``settled_window`` seconds it moved less than ``settled_mm`` and
+    ``settled_deg`` in the palm frame, and that drift, continued over the rest of the
+    push, would still leave it short of both thresholds. With ``early_exit`` it also
+    ends once the run's penetration bound is exceeded (the grasp has failed).
+    """
+    cfg = world.config
+    n = cfg.steps(cfg.disturb_time)
+    window = cfg.steps(cfg.settled_window) if cfg.early_exit else 0
+    history: list[tuple[int, np.ndarray]] = []
+    d = r = 0.0
+
+    def push(_i):
+        sim_obj.apply_force(f)
+
+    for i in range(n):
+        world.step(1, before_step=push)
+        monitor.check()
+        if observer is not None:
+            observer(StepEvent(f"disturb {name}", i, n, world, sim_hand, sim_obj))
+        if cfg.early_exit and monitor.exceeded:
+            break
+        if i % CHECK_EVERY != CHECK_EVERY - 1 and i != n - 1:
+            continue
+        now = _palm_from_object(sim_hand, sim_obj)
+        d, r = relative_motion(start, now)
+        if d >= cfg.max_displacement_mm or r >= cfg.max_rotation_deg:
+            break  # this direction has failed: the rest would not change that
+        if window and _settled(cfg, history, i, now, d, r, n, window):
+            break
+        history.append((i, now))
+    return d, r
+
+
+def _settled(cfg, history, i, now, d, r, n, window) -> bool:
+    """Whether the object has settled (see :func:`_push`); ``history`` holds the
+    earlier measurements (step, palm-from-object pose)."""
+    then = [(j, pose) for j, pose in history if j <= i - window]
+    if not then:
+        return False
+    j, pose = then[-1]
+    drift_d, drift_r = relative_motion(pose, now)
+    if drift_d >= cfg.settled_mm or drift_r >= cfg.settled_deg:
+        return False
+    rest = (n - 1 - i) / (i - j)  # the rest of the push, in windows
+    return (
+        d + drift_d * rest < cfg.max_displacement_mm and r + drift_r * rest < cfg.max_rotation_deg
+    )
 
 
 def _lift(world, sim_hand, sim_obj, monitor, observer, reference=None):

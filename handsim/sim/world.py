@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -116,6 +117,11 @@ class SimObject:
         """(3,) world position of the centre of mass (the object frame's origin), m."""
         pos, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
         return np.array(pos)
+
+    def position_is_finite(self) -> bool:
+        """Whether the centre of mass is a finite point (no NaN blew up the state)."""
+        pos, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        return all(map(math.isfinite, pos))
 
     def reset_pose(self, world_from_object: np.ndarray) -> None:
         reset_base_pose(self.world.client, self.body, world_from_object)
@@ -502,6 +508,14 @@ class World:
             )
             for pt in pts
         ]
+
+    def deepest_contact(self, sim_hand: SimHand, sim_obj: SimObject) -> float:
+        """Deepest hand-object penetration (m, ≥ 0) among the current contact points
+        (after the last step); :meth:`contacts` without building them (every step)."""
+        pts = p.getContactPoints(sim_hand.body, sim_obj.body, physicsClientId=self._require())
+        if not pts:
+            return 0.0
+        return max(0.0, -min(pt[8] for pt in pts))
 
     def penetration(self, sim_hand: SimHand, sim_obj: SimObject) -> float:
         """Deepest hand-object penetration (m, ≥ 0) of the current poses (no stepping)."""
