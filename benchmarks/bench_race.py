@@ -178,6 +178,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="benchmarks/results/speed/race.csv")
     ap.add_argument("--summary-only", action="store_true", help="summarise --out only")
+    ap.add_argument("--no-synergy", action="store_true", help="anneal runs only (to add to a CSV)")
     args = ap.parse_args()
     out = Path(args.out)
     if args.summary_only:
@@ -189,12 +190,16 @@ def main() -> None:
         for spec in args.objects
         for seed in args.seeds
     ]
-    jobs += [
-        (spec, seed, "synergy", b)
-        for spec in args.objects
-        for seed in args.seeds
-        for b in SYNERGY_BUDGETS
-    ]
+    jobs += (
+        []
+        if args.no_synergy
+        else [
+            (spec, seed, "synergy", b)
+            for spec in args.objects
+            for seed in args.seeds
+            for b in SYNERGY_BUDGETS
+        ]
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     with out.open("w", newline="", encoding="utf-8") as fh:

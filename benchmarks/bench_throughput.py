@@ -14,7 +14,9 @@ validated grasps per second, over the catalogue.
   and validating.
 
 Wall time of the whole run, because the figure is the machine's; each row also has
-its process's CPU time. ``--profile SPEC`` instead prints the cProfile (CPU clock) of
+its process's CPU time, and the CPU rates are printed too: grasps per CPU second times
+``--workers``, the machine's figure when its cores are not shared with other work.
+``--profile SPEC`` instead prints the cProfile (CPU clock) of
 one plan call, the top functions by own time. Issue 17's goals on 2 cores: ≥ 50
 force-closure grasps/s and ≥ 5 validated grasps/s.
 """
@@ -125,10 +127,20 @@ def main() -> None:
         f"force-closure grasps with exact penetration <= 1 mm: {fc} in {plan_wall:.1f} s "
         f"wall = {fc / plan_wall:.2f} /s"
     )
+    plan_cpu = sum(r["plan_cpu_s"] for r in rows)
+    print(
+        f"  by CPU time: {fc} in {plan_cpu:.1f} s CPU = {args.workers * fc / plan_cpu:.2f} /s "
+        f"on {args.workers} unshared cores"
+    )
     if not args.no_physics:
         print(
             f"validated (strict verdict held): {held} of {sum(r['grasps'] for r in rows)} "
             f"in {wall:.1f} s wall (planning and validation) = {held / wall:.3f} /s"
+        )
+        cpu = plan_cpu + sum(r["sim_cpu_s"] for r in rows)
+        print(
+            f"  by CPU time: {held} in {cpu:.1f} s CPU = {args.workers * held / cpu:.3f} /s "
+            f"on {args.workers} unshared cores"
         )
     if args.out:
         with open(args.out, "w", newline="", encoding="utf-8") as fh:

@@ -338,7 +338,6 @@ def test_hull_falls_back_to_joggled_then_merged_and_never_raises(monkeypatch):
 
         return hull
 
-    monkeypatch.setattr(quality_hull, "_Qhull", None)  # the fallbacks go through ConvexHull
     monkeypatch.setattr(quality_hull, "ConvexHull", failing_except({"Qt"}))
     res = Q.hull_metrics(W)
     assert calls == ["Q0", "QJ", "Qt"]

@@ -7,11 +7,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-try:  # qhull without ConvexHull's wrapper (see _direct); scipy < 2 has it
-    from scipy.spatial._qhull import _Qhull
-except ImportError:  # pragma: no cover
-    _Qhull = None
-
 from handsim.config import TOL
 from handsim.quality.report import OK
 from handsim.quality.wrench import _rank
@@ -43,9 +38,7 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
     faster than merging with ``Qt``, and it agrees with ``Qt`` to ~1e-14 on grasp
     wrenches). Without merging, qhull raises on the precision problems it detects
     (nearly coplanar facets); then the joggled (``QJ``, perturbation ~1e-11) and the
-    merged (``Qt``) hulls are tried in turn. The first try calls qhull without scipy's
-    ``ConvexHull`` wrapper (:func:`_direct`), which reads only the facet planes and the
-    volume: the same qhull run and numbers in less time (measured in docs/quality.md).
+    merged (``Qt``) hulls are tried in turn.
     """
     W = np.asarray(W, dtype=float).reshape(-1, 6)
     if W.shape[0] < 7:
@@ -53,9 +46,6 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
     rank = _rank(W - W.mean(axis=0))
     if rank < 6:
         return HullResult(0.0, 0.0, f"flat wrench set (affine rank {rank} < 6)")
-    direct = _direct(W, qhull_options)
-    if direct is not None:
-        return _result(*direct)
     hull = None
     reason = OK
     for opts in dict.fromkeys((qhull_options, "QJ", "Qt")):
@@ -66,33 +56,8 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
             reason = f"qhull failed: {str(exc).splitlines()[0] if str(exc) else exc}"
     if hull is None:
         return HullResult(0.0, 0.0, reason)
-    return _result(hull.equations[:, -1], float(hull.volume))
-
-
-def _result(offsets: np.ndarray, volume: float) -> HullResult:
-    eps = float(np.min(-offsets))
+    eps = float(np.min(-hull.equations[:, -1]))
+    volume = float(hull.volume)
     if eps <= TOL.rank_tol:
         return HullResult(0.0, volume, "origin outside or on the hull boundary")
     return HullResult(eps, volume, OK)
-
-
-def _direct(W: np.ndarray, options: str) -> tuple[np.ndarray, float] | None:
-    """(facet offsets b_k, volume) from one qhull run, or None when qhull raises (or
-    scipy's low-level ``_Qhull`` is not there).
-
-    ``ConvexHull`` adds ``Qt`` (triangulated output; a no-op without merging, where
-    every facet is a simplex) and reads every array it offers (simplices, neighbours,
-    coplanar points, vertices); here only the facet equations and qhull's volume.
-    """
-    if _Qhull is None:  # pragma: no cover - scipy moved its private wrapper
-        return None
-    try:
-        qhull = _Qhull(b"i", np.ascontiguousarray(W), options.encode(), required_options=b"")
-    except (QhullError, ValueError):
-        return None
-    try:
-        volume, _area = qhull.volume_area()
-        equations = qhull.get_simplex_facet_array()[2]
-    finally:
-        qhull.close()
-    return equations[:, -1], float(volume)

@@ -122,13 +122,16 @@ class SimConfig:
         0.02 in its preset. Bullet adds the torsional row only with the rolling ones,
         so a value > 0 also sets rolling friction to 1e-6 m.
     early_exit : stop as soon as the verdict is known (default): at the first push that
-        fails (the later ones are not simulated, nor reported), when the penetration
-        bound is exceeded (while closing: no push runs), and at the end of a push
-        whose object has settled (below). False simulates every push in full.
+        fails (the later ones are not simulated, nor reported) and when the penetration
+        bound is exceeded (while closing: no push runs); these cannot change a verdict.
+        With ``settled_window > 0`` also at the end of a push whose object has settled
+        (below). False simulates every push in full (the ``"reference"`` preset).
     settled_window, settled_mm, settled_deg : a push ends early when over the last
         ``settled_window`` seconds the object moved less than ``settled_mm`` and
         ``settled_deg`` in the palm frame and that drift, continued to the end of the
-        push, stays short of both thresholds (``settled_window = 0``: never).
+        push, stays short of both thresholds. Off (``settled_window = 0``) by default:
+        with 0.25 s, 0.1 mm, 0.1° it changed 1 of 230 verdicts (an object crept and
+        then slipped) and ended almost no push of a held grasp (docs/simulation.md).
     disturb_time : duration (s) of each of the six 1-g disturbances.
     disturb_accel : acceleration (m/s²) of each disturbance (one g).
     max_displacement_mm, max_rotation_deg : success thresholds of ``disturb``.
@@ -174,7 +177,7 @@ class SimConfig:
     max_run_penetration_mm: float = 5.0
     torsional_friction: float = 0.0
     early_exit: bool = True
-    settled_window: float = 0.25
+    settled_window: float = 0.0
     settled_mm: float = 0.1
     settled_deg: float = 0.1
     disturb_time: float = 2.0
@@ -295,6 +298,6 @@ PRESETS: dict[str, dict] = {
         "max_run_penetration_mm": float("inf"),
     },
     "dexgraspbench": {"mu": 0.6, "torsional_friction": 0.02, "disturb_time": 2.0},
-    # the strict verdict as it was before issue 17: every push in full, 100 iterations
+    # the strict verdict as it was before issue 17: every push simulated in full
     "reference": {"early_exit": False, "solver_iterations": 100},
 }
