@@ -17,7 +17,9 @@ which they disagree. Issue 17's targets: median ≤ 0.3 s CPU per grasp, agreeme
 
 The reference verdicts cost minutes; they are kept in
 ``benchmarks/results/speed/verdicts-<digest>.csv`` (digest of the grasps file and the
-settings) and read back when both are unchanged.
+settings) and read back when both are unchanged. The digest does not cover the object
+models (decompositions, masses) or the simulator code: delete the cache file after
+either changes.
 """
 
 from __future__ import annotations
