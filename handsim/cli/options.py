@@ -80,6 +80,8 @@ def add_sim_options(parser: argparse.ArgumentParser) -> None:
         help="protocol setting: strict (default: motion from the planned pose, fingers "
         "press, 2 s pushes), lenient (the earlier verdict, for comparison), dexgraspbench",
     )
+
+
 def add_hand_option(parser: argparse.ArgumentParser, default: str | None = "hand15") -> None:
     """``--hand NAME``: the hand model (a folder of ``urdf/``, or a URDF path)."""
     from handsim.hand import available_hands
