@@ -149,21 +149,36 @@ def robustness_table(
     budget: int = 8,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    done: dict[tuple[str, int], list[dict[str, Any]]] | None = None,
+    on_task: Callable[[str, int, list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`robustness_rows` of every object and seed, in that order whatever the
-    number of worker processes; ``progress(done, total)`` per task."""
-    tasks = [(hand_name, spec, planner, budget, s) for spec in objects for s in seeds]
-    results: list[list[dict[str, Any]]] = [[] for _ in tasks]
+    number of worker processes; ``progress(done, total)`` per task. ``done`` holds the
+    rows of (object, seed) tasks already run (they are not run again);
+    ``on_task(spec, seed, rows)`` is called as each new task finishes (to save it)."""
+    keys = [(spec, s) for spec in objects for s in seeds]
+    done = done or {}
+    results = {k: done[k] for k in keys if k in done}
+    todo = [k for k in keys if k not in results]
+
+    already = len(results)
+
+    def finished(key: tuple[str, int], rows: list[dict[str, Any]]) -> None:
+        results[key] = rows
+        if on_task is not None:
+            on_task(key[0], key[1], rows)
+        if progress is not None:
+            progress(len(results) - already, len(todo))
+
     if workers <= 1:
-        for i, task in enumerate(tasks):
-            results[i] = robustness_rows(*task)
-            if progress is not None:
-                progress(i + 1, len(tasks))
+        for key in todo:
+            finished(key, robustness_rows(hand_name, key[0], planner, budget, key[1]))
     else:
         with process_pool(workers, PRELOAD) as ex:
-            futures = {ex.submit(robustness_rows, *task): i for i, task in enumerate(tasks)}
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[futures[fut]] = fut.result()
-                if progress is not None:
-                    progress(done, len(tasks))
-    return [row for rows in results for row in rows]
+            futures = {
+                ex.submit(robustness_rows, hand_name, key[0], planner, budget, key[1]): key
+                for key in todo
+            }
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
+    return [row for key in keys for row in results[key]]

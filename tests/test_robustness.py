@@ -162,3 +162,36 @@ def test_the_shipped_table_fits_and_predicts_unseen_objects():
     assert auc > 0.75
     p = robustness.default_model("hand15").probability(x)
     assert p.shape == (len(y),) and p[y == 1].mean() > p[y == 0].mean()
+
+
+def test_an_interrupted_build_loses_nothing_and_resumes(tmp_path, monkeypatch):
+    """Each finished (object, seed) run is journalled as it ends; after a crash the
+    same command runs only what is missing and writes the whole table."""
+    from handsim import datasets
+    from handsim.cli import main
+
+    calls, stop = [], [("b", 0)]  # the build is stopped during the run of b, seed 0
+
+    def fake_rows(hand, spec, planner, budget, seed):
+        calls.append((spec, seed))
+        if (spec, seed) in stop:
+            stop.clear()
+            raise KeyboardInterrupt
+        row = {"planner": planner, "hand": hand, "object": spec, "seed": seed, "rank": 0}
+        row.update(dict.fromkeys(robustness.FEATURES, 0.5))
+        row.update({"held": int(seed == 0), "max_disp_mm": 1.0, "max_rot_deg": 1.0})
+        return [row]
+
+    monkeypatch.setattr(datasets, "robustness_rows", fake_rows)
+    out = tmp_path / "table.csv"
+    argv = ["robustness", "build", "--objects", "a;b", "--seeds", "0,1", "--workers", "1"]
+    argv += ["--out", str(out), "--quiet"]
+    assert main(argv) != 0  # "interrupted"
+    journal = tmp_path / "table.csv.partial.jsonl"
+    assert not out.exists() and len(journal.read_text().splitlines()) == 2
+    calls.clear()
+    assert main(argv) == 0
+    assert calls == [("b", 0), ("b", 1)]
+    _, y, groups, rows = robustness.read_table(out)
+    assert [(r["object"], int(r["seed"])) for r in rows] == [("a", 0), ("a", 1), ("b", 0), ("b", 1)]
+    assert list(y) == [1, 0, 1, 0] and not journal.exists()

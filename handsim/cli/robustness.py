@@ -3,7 +3,8 @@
 ``handsim robustness build --hand hand15`` plans every catalogue object with the
 synergy planner (seeds 0 and 1, 8 grasps each), simulates every grasp under the strict
 ``disturb`` protocol and writes the features and verdicts (handsim.robustness) to the
-shipped table ``handsim/data/robustness_<hand>.csv``, or ``--out``.
+shipped table ``handsim/data/robustness_<hand>.csv``, or ``--out``; finished runs are
+journalled beside it (``<out>.partial.jsonl``), so an interrupted build resumes.
 ``handsim robustness evaluate [TABLE] [--test TABLE]`` reports the ROC AUC on objects
 the model was not trained on (grouped folds by object; and on a second table, e.g. of
 imported meshes, with the model fitted to the first) and how often the predictor's
@@ -13,8 +14,10 @@ first choice holds per object and seed, against the planner's own first choice.
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import time
+from pathlib import Path
 
 from handsim.cli.dataset import object_specs
 from handsim.cli.progress import add_quiet, bar, write
@@ -76,6 +79,35 @@ def _commit() -> str:
         return ""
 
 
+class _Journal:
+    """The runs of an unfinished build, one JSON line per (object, seed), beside the
+    output: a crash or Ctrl-C loses nothing, and the same command resumes from it
+    (runs of another hand, planner or budget are not reused)."""
+
+    def __init__(self, path: Path, args: argparse.Namespace):
+        self.path = path
+        self.key = {"hand": args.hand, "planner": args.planner, "budget": args.budget}
+
+    def read(self) -> dict[tuple[str, int], list[dict]]:
+        done: dict[tuple[str, int], list[dict]] = {}
+        if not self.path.exists():
+            return done
+        for line in self.path.read_text().splitlines():
+            try:
+                entry = json.loads(line)
+            except json.JSONDecodeError:  # a line cut by the crash
+                continue
+            if entry.get("key") == self.key:
+                done[(entry["object"], int(entry["seed"]))] = entry["rows"]
+        return done
+
+    def add(self, spec: str, seed: int, rows: list[dict]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        entry = {"key": self.key, "object": spec, "seed": seed, "rows": rows}
+        with self.path.open("a") as f:
+            f.write(json.dumps(entry) + "\n")
+
+
 def run_build(args: argparse.Namespace) -> int:
     from handsim import datasets, robustness
     from handsim.errors import HandsimError
@@ -92,16 +124,21 @@ def run_build(args: argparse.Namespace) -> int:
         raise HandsimError(f"--budget must be >= 1, got {args.budget}")
     workers = default_workers() if args.workers is None else args.workers
     t0 = time.perf_counter()
-    progress = bar(len(specs) * len(seeds), "robustness build", "run", args.quiet)
+    out = Path(args.out or robustness.table_path(args.hand))
+    journal = _Journal(out.with_name(out.name + ".partial.jsonl"), args)
+    done = journal.read()
+    if done:
+        write(f"resuming: {len(done)} (object, seed) runs already in {journal.path}")
+    todo = sum((spec, s) not in done for spec in specs for s in seeds)
+    progress = bar(todo, "robustness build", "run", args.quiet)
 
-    def tick(done: int, total: int) -> None:
-        progress.update(done - progress.n)
+    def tick(n: int, total: int) -> None:
+        progress.update(n - progress.n)
 
     rows = datasets.robustness_table(
-        args.hand, specs, seeds, args.planner, args.budget, workers, tick
+        args.hand, specs, seeds, args.planner, args.budget, workers, tick, done, journal.add
     )
     progress.close()
-    out = args.out or robustness.table_path(args.hand)
     command = (
         f"handsim robustness build --hand {args.hand} --planner {args.planner} "
         f"--budget {args.budget} --seeds {args.seeds} --objects "
@@ -112,6 +149,7 @@ def run_build(args: argparse.Namespace) -> int:
         "verdicts of handsim.sim.validate"
     )
     robustness.write_table(out, rows, provenance)
+    journal.path.unlink(missing_ok=True)
     held = sum(r["held"] for r in rows)
     write(
         f"{len(rows)} grasps of {len(specs)} objects, {held} held "
