@@ -158,7 +158,7 @@ def test_the_shipped_table_fits_and_predicts_unseen_objects():
     x, y, groups, rows = robustness.read_table(path)
     assert x.shape == (len(rows), len(robustness.FEATURES)) and len(set(groups)) == 44
     assert 0 < y.sum() < len(y)
-    auc, probs = robustness.grouped_auc(x, y, groups)
+    auc, _ = robustness.grouped_auc(x, y, groups)
     assert auc > 0.75
     p = robustness.default_model("hand15").probability(x)
     assert p.shape == (len(y),) and p[y == 1].mean() > p[y == 0].mean()
@@ -192,6 +192,6 @@ def test_an_interrupted_build_loses_nothing_and_resumes(tmp_path, monkeypatch):
     calls.clear()
     assert main(argv) == 0
     assert calls == [("b", 0), ("b", 1)]
-    _, y, groups, rows = robustness.read_table(out)
+    _, y, _, rows = robustness.read_table(out)
     assert [(r["object"], int(r["seed"])) for r in rows] == [("a", 0), ("a", 1), ("b", 0), ("b", 1)]
     assert list(y) == [1, 0, 1, 0] and not journal.exists()
