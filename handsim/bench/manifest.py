@@ -11,6 +11,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from handsim.pool import default_workers
+
 MANIFEST = "manifest.json"
 #: Every installed distribution whose version can change a result (the solvers cvxpy
 #: calls, the libraries trimesh uses for queries), then those that only draw or schedule.
@@ -90,14 +92,10 @@ def machine() -> dict[str, Any]:
                     break
     except OSError:
         pass
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover
-        usable = os.cpu_count()
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
-        "usable_cores": usable,
+        "usable_cores": default_workers(),
         "platform": platform.platform(),
         "hostname": platform.node(),
     }

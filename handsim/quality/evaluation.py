@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
@@ -15,7 +14,7 @@ from handsim.config import GRAVITY
 from handsim.contacts import Contacts, check_number, contact_jacobian
 from handsim.errors import HandsimError
 from handsim.grasp import Grasp
-from handsim.pool import process_pool
+from handsim.pool import default_workers, process_pool
 from handsim.quality.closure import ClosureResult, force_closure_wrenches
 from handsim.quality.conic import GripResult, SocEpsilonResult, epsilon_soc, min_grip_force
 from handsim.quality.hull import HullResult, hull_metrics
@@ -366,11 +365,12 @@ def evaluate_batch(
     """Evaluate many contact sets in a process pool; reports in input order.
 
     Each job is a dict of :func:`evaluate_contacts` keyword arguments. ``workers``
-    defaults to ``os.cpu_count()``; ``workers=1`` runs in this process. Each worker
+    defaults to the cores this process may run on (:func:`handsim.pool.default_workers`);
+    ``workers=1`` runs in this process. Each worker
     compiles its cvxpy problems once and re-uses them for its share of the jobs.
     """
     jobs = list(jobs)
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise HandsimError(f"workers must be >= 1, got {workers}")
     if workers == 1 or len(jobs) <= 1:
