@@ -31,6 +31,16 @@ PHYSICS_SUFFIX = "-physics"
 RANKED_SUFFIX = "-ranked"
 
 
+def _check_budget(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise HandsimError(f"{name} must be a positive integer, got {value!r}")
+
+
+def _closed(grasp: Grasp) -> bool:
+    """The planner scored ``grasp`` as force closure."""
+    return grasp.metrics is not None and grasp.metrics.force_closure
+
+
 class PhysicsRanked:
     """``planner`` with physics in the loop (see the module docstring).
 
@@ -65,8 +75,7 @@ class PhysicsRanked:
             raise HandsimError(
                 f"physics protocol must be one of {list(PROTOCOLS)}, got {self.protocol!r}"
             )
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
-            raise HandsimError(f"physics_budget must be a positive integer, got {self.budget!r}")
+        _check_budget("physics_budget", self.budget)
         if self.sim is not None and not isinstance(self.sim, SimConfig):
             raise HandsimError(f"sim must be a SimConfig or None, got {type(self.sim).__name__}")
 
@@ -89,8 +98,8 @@ def physics_rank(
     """The force-closure grasps validated in order, those that held first; grasps
     without force closure last. At most ``budget`` are simulated, none once
     ``n_grasps`` have held."""
-    closed = [g for g in grasps if g.metrics is not None and g.metrics.force_closure]
-    others = [g for g in grasps if not (g.metrics is not None and g.metrics.force_closure)]
+    closed = [g for g in grasps if _closed(g)]
+    others = [g for g in grasps if not _closed(g)]
     held, failed, rest = [], [], []
     for i, grasp in enumerate(closed):
         if i >= budget or len(held) >= n_grasps:
@@ -132,16 +141,14 @@ class PredictorRanked:
 
     def check_params(self) -> None:
         self.planner.check_params()
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
-            raise HandsimError(f"rank_budget must be a positive integer, got {self.budget!r}")
+        _check_budget("rank_budget", self.budget)
 
     def plan(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
         n_grasps = check_n_grasps(n_grasps)
         self.check_params()
         found = self.planner.plan(hand, obj, max(n_grasps, self.budget), seed)
         model = self.model or robustness.default_model(hand.name)
-        closed = [g for g in found if g.metrics is not None and g.metrics.force_closure]
-        scorable = [g for g in closed if g.contacts is not None and g.contacts.n > 0]
+        scorable = [g for g in found if _closed(g) and g.contacts is not None and g.contacts.n > 0]
         others = [g for g in found if not any(g is c for c in scorable)]
         probs = model.score(scorable, obj) if scorable else []
         order = sorted(range(len(scorable)), key=lambda i: -probs[i])  # stable on ties
