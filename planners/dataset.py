@@ -12,6 +12,7 @@ description)::
      "contacts": {"thumb_tip": [x, y, z],       # surface point (m, object frame)
                   "palm_centre": "unassigned",  # or "ground"
                   ...},                         # all 7 key parts of the hand
+     "grasp_type": 24,                          # optional: Feix grasp number (1..33)
      "source": {...}}                           # free-form provenance
 
 The object frame is the planner's: the centre of mass at the origin, the object
@@ -35,6 +36,7 @@ import numpy as np
 
 from handsim.errors import HandsimError
 from handsim.hand import KEYPOINT_NAMES, load_hand
+from handsim.motion.taxonomy import check_grasp_id
 from handsim.objects import catalogue
 
 log = logging.getLogger(__name__)
@@ -49,6 +51,7 @@ class AnnotatedGrasp:
     """One training example: object, wrist pose, joint angles, per-part contacts.
 
     contacts : key part -> (3,) surface point (m), ``"ground"`` or ``"unassigned"``.
+    grasp_type : Feix grasp number (:mod:`handsim.motion.taxonomy`), None if unlabelled.
     """
 
     object: str
@@ -58,6 +61,7 @@ class AnnotatedGrasp:
     contacts: dict[str, Any]
     mesh: str | None = None
     source: dict[str, Any] = field(default_factory=dict)
+    grasp_type: int | None = None
 
     @property
     def object_key(self) -> str:
@@ -71,7 +75,7 @@ class AnnotatedGrasp:
         for part in KEYPOINT_NAMES:
             c = self.assignment(part)
             contacts[part] = c if isinstance(c, str) else [float(x) for x in c]
-        return {
+        out = {
             "format": FORMAT,
             "object": self.object,
             "mesh": self.mesh,
@@ -79,8 +83,10 @@ class AnnotatedGrasp:
             "joint_names": list(self.joint_names),
             "q": [float(x) for x in self.q],
             "contacts": contacts,
-            "source": self.source,
         }
+        if self.grasp_type is not None:
+            out["grasp_type"] = int(self.grasp_type)
+        return out | {"source": self.source}
 
     @classmethod
     def from_json(cls, data: dict[str, Any], where: str = "record") -> AnnotatedGrasp:
@@ -125,7 +131,14 @@ class AnnotatedGrasp:
                 if p.shape != (3,) or not np.all(np.isfinite(p)):
                     raise HandsimError(f"{where}: contacts[{part!r}] must be [x, y, z] (m)")
                 contacts[part] = p
+        grasp_type = data.get("grasp_type")
+        if grasp_type is not None:
+            try:
+                grasp_type = check_grasp_id(grasp_type, "grasp_type")
+            except HandsimError as exc:
+                raise HandsimError(f"{where}: {exc}") from None
         return cls(
+            grasp_type=grasp_type,
             object=str(data["object"]),
             world_from_palm=t,
             q=q,

@@ -4,6 +4,8 @@
 plans grasps, optionally keeps only the physics-validated ones, and writes one
 annotated grasp per line (format in docs/energy.md).
 ``handsim dataset train grasps.jsonl --out model.npz`` fits the energy planner's model.
+``handsim dataset references`` builds the reference grasps by grasp type
+(planners.energy.references), journalled beside the output so a crash loses nothing.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import sys
 import time
 
 from handsim.cli.options import add_param_option, parse_assignments
+from handsim.cli.progress import add_quiet, bar, write
 
 
 def register(subparsers) -> None:
@@ -67,6 +70,18 @@ def register(subparsers) -> None:
     t.add_argument("--samples", type=int, default=None, help="surface samples per shape")
     t.add_argument("--seed", type=int, default=0)
     t.set_defaults(func=run_train)
+    r = sub.add_parser(
+        "references",
+        help="build the reference grasps by grasp type (rule grasps judged in physics)",
+        description="Close each Feix grasp type's rule on each of its catalogue objects at "
+        "small placement variants, certify the exact penetration and judge each grasp by the "
+        "strict disturb protocol (planners.energy.references, docs/energy.md).",
+    )
+    r.add_argument("--types", default="all", help="Feix grasp numbers '1,24,...' or 'all'")
+    r.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    r.add_argument("--out", default=None, help="output .jsonl (default: the shipped set)")
+    add_quiet(r)
+    r.set_defaults(func=run_references)
     from handsim.cli.motion import register_trajectories
 
     register_trajectories(sub)
@@ -158,5 +173,49 @@ def run_train(args: argparse.Namespace) -> int:
     print(
         f"trained on {len(records)} grasps of {len(model.metadata['objects'])} objects in "
         f"{time.perf_counter() - t0:.1f} s; saved {args.out}"
+    )
+    return 0
+
+
+def run_references(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from handsim.cli.journal import Journal
+    from handsim.errors import HandsimError
+    from handsim.pool import default_workers
+    from planners import dataset
+    from planners.energy import references
+
+    types = references.parse_types(args.types)
+    if args.workers is not None and args.workers < 1:
+        raise HandsimError(f"--workers must be >= 1, got {args.workers}")
+    workers = default_workers() if args.workers is None else args.workers
+    out = Path(args.out) if args.out else references.DEFAULT_PATH
+    journal = Journal(
+        out.with_name(out.name + ".partial.jsonl"), {"variants": len(references.VARIANTS)}
+    )
+    done = {(int(g), o): rows for (g, o), rows in journal.read().items()}
+    todo = [k for k in references.pairs(types) if k not in done]
+    if done:
+        write(f"resuming: {len(done)} (type, object) pairs already in {journal.path}")
+    t0 = time.perf_counter()
+    progress = bar(len(todo), "references", "pair", args.quiet)
+    rows = references.build(
+        types,
+        workers,
+        lambda n, total: progress.update(n - progress.n),
+        done,
+        lambda g, o, rows: journal.add((g, o), rows),
+    )
+    progress.close()
+    records = [dataset.AnnotatedGrasp.from_json(r) for r in rows]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    dataset.write_jsonl(records, out)
+    journal.finish()
+    held = references.held_only(records)
+    kinds = len({r.grasp_type for r in held})
+    write(
+        f"{len(records)} candidates of {len(types)} grasp types, {len(held)} held "
+        f"({kinds} types with a reference; {time.perf_counter() - t0:.0f} s) -> {out}"
     )
     return 0

@@ -14,12 +14,12 @@ first choice holds per object and seed, against the planner's own first choice.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import time
 from pathlib import Path
 
 from handsim.cli.dataset import object_specs
+from handsim.cli.journal import Journal
 from handsim.cli.progress import add_quiet, bar, write
 
 
@@ -79,35 +79,6 @@ def _commit() -> str:
         return ""
 
 
-class _Journal:
-    """The runs of an unfinished build, one JSON line per (object, seed), beside the
-    output: a crash or Ctrl-C loses nothing, and the same command resumes from it
-    (runs of another hand, planner or budget are not reused)."""
-
-    def __init__(self, path: Path, args: argparse.Namespace):
-        self.path = path
-        self.key = {"hand": args.hand, "planner": args.planner, "budget": args.budget}
-
-    def read(self) -> dict[tuple[str, int], list[dict]]:
-        done: dict[tuple[str, int], list[dict]] = {}
-        if not self.path.exists():
-            return done
-        for line in self.path.read_text().splitlines():
-            try:
-                entry = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by the crash
-                continue
-            if entry.get("key") == self.key:
-                done[(entry["object"], int(entry["seed"]))] = entry["rows"]
-        return done
-
-    def add(self, spec: str, seed: int, rows: list[dict]) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        entry = {"key": self.key, "object": spec, "seed": seed, "rows": rows}
-        with self.path.open("a") as f:
-            f.write(json.dumps(entry) + "\n")
-
-
 def run_build(args: argparse.Namespace) -> int:
     from handsim import datasets, robustness
     from handsim.errors import HandsimError
@@ -125,8 +96,11 @@ def run_build(args: argparse.Namespace) -> int:
     workers = default_workers() if args.workers is None else args.workers
     t0 = time.perf_counter()
     out = Path(args.out or robustness.table_path(args.hand))
-    journal = _Journal(out.with_name(out.name + ".partial.jsonl"), args)
-    done = journal.read()
+    journal = Journal(
+        out.with_name(out.name + ".partial.jsonl"),
+        {"hand": args.hand, "planner": args.planner, "budget": args.budget},
+    )
+    done = {(spec, int(seed)): rows for (spec, seed), rows in journal.read().items()}
     if done:
         write(f"resuming: {len(done)} (object, seed) runs already in {journal.path}")
     todo = sum((spec, s) not in done for spec in specs for s in seeds)
@@ -136,7 +110,15 @@ def run_build(args: argparse.Namespace) -> int:
         progress.update(n - progress.n)
 
     rows = datasets.robustness_table(
-        args.hand, specs, seeds, args.planner, args.budget, workers, tick, done, journal.add
+        args.hand,
+        specs,
+        seeds,
+        args.planner,
+        args.budget,
+        workers,
+        tick,
+        done,
+        lambda spec, seed, rows: journal.add((spec, seed), rows),
     )
     progress.close()
     command = (
@@ -149,7 +131,7 @@ def run_build(args: argparse.Namespace) -> int:
         "verdicts of handsim.sim.validate"
     )
     robustness.write_table(out, rows, provenance)
-    journal.path.unlink(missing_ok=True)
+    journal.finish()
     held = sum(r["held"] for r in rows)
     write(
         f"{len(rows)} grasps of {len(specs)} objects, {held} held "

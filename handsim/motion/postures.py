@@ -30,6 +30,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -253,10 +254,24 @@ class PostureResult:
     n_contacts: int
     fingers: str  # fingers touching, "+"-joined
     status: str  # "closed on object" or why not
+    object_from_palm: np.ndarray | None = None  # (4, 4) palm pose in the object frame (m)
+    contacts: Any = None  # planners.closing contacts of the final posture
 
 
-def close_rule(hand: Hand, grasp_id: int, object_name: str, hand_scale: float = 1.0):
-    """Run one grasp rule through approach and adaptive closing on a catalogue object."""
+def close_rule(
+    hand: Hand,
+    grasp_id: int,
+    object_name: str,
+    hand_scale: float = 1.0,
+    offset: Sequence[float] = (0.0, 0.0, 0.0),
+):
+    """Run one grasp rule through approach and adaptive closing on a catalogue object.
+
+    offset : (dx, dy, roll) moves the rule's placement in the palm plane before the
+        approach: the object's centre ``dx``, ``dy`` (m) along the palm's x and y axes
+        from the rule's grasp point, the object turned ``roll`` (rad) about the palm
+        normal. Zero is the rule itself (the shipped table).
+    """
     from handsim.objects import load
     from planners.closing import (
         CloseSettings,
@@ -271,9 +286,12 @@ def close_rule(hand: Hand, grasp_id: int, object_name: str, hand_scale: float = 
     q_pre, q_target = rule_postures(hand, rule)
     settings = CloseSettings(close_step=0.04, close_span=1.0)
     point, retreat = _place_point(hand, rule, q_pre, q_target)
+    dx, dy, roll = (float(v) for v in offset)
+    c, s = np.cos(roll), np.sin(roll)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # about the palm normal
     t = np.eye(4)
-    t[:3, :3] = _palm_rotation(obj, rule.orient)
-    t[:3, 3] = -t[:3, :3] @ point  # the grasp point at the object's centre
+    t[:3, :3] = _palm_rotation(obj, rule.orient) @ turn.T
+    t[:3, 3] = -t[:3, :3] @ (point + np.array([dx, dy, 0.0]))  # the object's centre there
     # Move the object out along ``retreat`` (i.e. the hand the other way) until clear.
     for _ in range(60):
         if min_clearance(hand, obj, q_pre, t) > 3e-3:
@@ -303,6 +321,8 @@ def close_rule(hand: Hand, grasp_id: int, object_name: str, hand_scale: float = 
         contacts.n,
         "+".join(fingers),
         status,
+        t,
+        contacts,
     )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -23,6 +23,7 @@ from handsim.synergy import load_basis
 from planners import features as feat
 from planners.base import PlannerBase, check_n_grasps
 from planners.closing import MAX_PENETRATION, size_reason
+from planners.energy import typed
 from planners.energy.align import greedy_alignments, voxel_grids
 from planners.energy.model import PARTS, EnergyModel, pose_vector, resolve_model, rot_z
 from planners.energy.solve import solve_theta
@@ -93,6 +94,10 @@ class EnergyPlanner(PlannerBase):
     ----------
     model : None (the shipped default model), a path to a ``.npz`` model, or an
         :class:`EnergyModel`.
+    grasp_type : None (the model above), a Feix grasp number (the paper's setting: the
+        model trained on that type's reference grasps, planners.energy.typed), or
+        ``"auto"`` (the types of the nearest reference object by shape; the
+        lowest-energy grasps over them). Not with ``model``.
     w_dist, w_feat, w_pose, w_stab, w_isect : energy weights (the paper's defaults).
     dist_unit : length unit of E_dist (m); 1 cm keeps the paper's weights balanced.
     n_samples : surface samples (cap of the 1000·A rule).
@@ -121,6 +126,7 @@ class EnergyPlanner(PlannerBase):
     name = "energy"
     rules: ClassVar[dict[str, Rule]] = {
         "model": Rule("any"),  # None, a path or an EnergyModel: resolve_model checks it
+        "grasp_type": Rule("any"),  # None, "auto" or a Feix number: check_params checks it
         **dict.fromkeys(("w_dist", "w_feat", "w_pose", "w_stab", "w_isect"), Float(0.0)),
         "dist_unit": Positive("m"),
         "n_samples": Int(16),
@@ -153,6 +159,7 @@ class EnergyPlanner(PlannerBase):
         self,
         *,
         model: Any = None,
+        grasp_type: Any = None,
         w_dist: float = 1000.0,
         w_feat: float = 10.0,
         w_pose: float = 10.0,
@@ -180,6 +187,7 @@ class EnergyPlanner(PlannerBase):
         contact_model: str = "hard",
     ):
         self.model = model
+        self.grasp_type = grasp_type
         self.w_dist = w_dist
         self.w_feat = w_feat
         self.w_pose = w_pose
@@ -206,6 +214,15 @@ class EnergyPlanner(PlannerBase):
         self.mu = mu
         self.contact_model = contact_model
 
+    def check_params(self) -> None:
+        super().check_params()
+        if self.grasp_type is None:
+            return
+        if self.model is not None:
+            raise HandsimError("give the energy planner a model or a grasp_type, not both")
+        if self.grasp_type != "auto":
+            typed.check_type(self.grasp_type)
+
     # ------------------------------------------------------------------ plan
     def plan(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
         """Grasps ranked by energy (lowest first), the reason when fewer than asked."""
@@ -215,6 +232,8 @@ class EnergyPlanner(PlannerBase):
         too = size_reason(obj)
         if too:
             return PlanResult((), too)
+        if self.grasp_type is not None:
+            return self._plan_typed(hand, obj, n_grasps, seed)
         model = resolve_model(self.model)
         prior = model.prior
         if prior.n_joints != hand.n_dof:
@@ -279,6 +298,30 @@ class EnergyPlanner(PlannerBase):
             reason = f"found {len(grasps)} of {n_grasps} grasps ({deep} penetrate > 1 mm)"
         log.info("energy planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start)
         return PlanResult(tuple(grasps), reason)
+
+    def _plan_typed(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
+        """Plan with each type's model (one, or those :func:`typed.guess_types` gives)
+        and keep the lowest-energy grasps; each grasp's params name its type."""
+        if self.grasp_type == "auto":
+            types = typed.guess_types(obj)
+        else:
+            types = (typed.check_type(self.grasp_type),)
+        found, reasons = [], []
+        for g in types:
+            sub = type(self)(**(self.get_params() | {"grasp_type": None}))
+            sub.model = typed.type_model(g)
+            result = sub.plan(hand, obj, n_grasps, seed)
+            label = self.get_params() | {"model": None, "grasp_type": self.grasp_type}
+            for grasp in result.grasps:
+                params = label | {"grasp_type_used": g}
+                found.append(replace(grasp, params=params))
+            if result.reason:
+                reasons.append(f"type {g}: {result.reason}")
+        found.sort(key=lambda gr: gr.trace[-1].scores["energy"])
+        kept = tuple(found[:n_grasps])
+        if len(kept) == n_grasps:
+            return PlanResult(kept)
+        return PlanResult(kept, "; ".join(reasons) or f"found {len(kept)} of {n_grasps} grasps")
 
     def _candidate_contacts(self, model: EnergyModel, obj, rng):
         """Surface samples, their feature costs −log V (7, n), the unassigned V (7,) and
