@@ -34,7 +34,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import concurrent.futures  # noqa: E402
 import csv  # noqa: E402
 import math  # noqa: E402
 import statistics  # noqa: E402
@@ -42,6 +41,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import handsim  # noqa: E402, F401  (first: handsim.numerics pins the kernels)
+from handsim.pool import process_pool  # noqa: E402
 
 DEFAULT_OBJECTS = (
     "ycb:005_tomato_soup_can",
@@ -205,7 +205,7 @@ def main() -> None:
     with out.open("w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=FIELDS)
         w.writeheader()
-        with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers) as pool:
+        with process_pool(args.workers) as pool:
             for row in pool.map(_run, jobs):
                 rows.append(row)
                 w.writerow(row)

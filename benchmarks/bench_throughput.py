@@ -29,11 +29,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import concurrent.futures  # noqa: E402
 import csv  # noqa: E402
 import time  # noqa: E402
 
 import handsim  # noqa: E402, F401  (first: handsim.numerics pins the kernels)
+from handsim.pool import process_pool  # noqa: E402
 
 FIELDS = ("object", "grasps", "fc", "held", "plan_cpu_s", "sim_cpu_s")
 
@@ -72,13 +72,13 @@ def _object_job(job: tuple[str, int, int, bool]) -> dict:
 def throughput(specs, n: int, seed: int, workers: int, physics: bool = True):
     """(rows, wall seconds of planning, wall seconds of everything)."""
     t0 = time.perf_counter()
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         rows = list(pool.map(_object_job, [(s, n, seed, False) for s in specs]))
     plan_wall = time.perf_counter() - t0
     if not physics:
         return rows, plan_wall, plan_wall
     t0 = time.perf_counter()
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         rows = list(pool.map(_object_job, [(s, n, seed, True) for s in specs]))
     return rows, plan_wall, time.perf_counter() - t0
 

@@ -30,7 +30,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import concurrent.futures  # noqa: E402
 import csv  # noqa: E402
 import functools  # noqa: E402
 import hashlib  # noqa: E402
@@ -45,6 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from catalogue_grasps import DEFAULT_PATH, load_or_plan  # noqa: E402
 
 import handsim  # noqa: E402, F401  (first: handsim.numerics pins the kernels)
+from handsim.pool import process_pool  # noqa: E402
 from handsim.sim.config import SimConfig  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "speed"
@@ -91,7 +91,7 @@ def verdicts(grasps, cfg: SimConfig, workers: int, log=print) -> list[dict]:
     jobs = [(i, g, cfg.to_dict()) for i, g in enumerate(grasps)]
     if workers <= 1:
         return [_validate(j) for j in jobs]
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         return list(pool.map(_validate, jobs, chunksize=2))
 
 

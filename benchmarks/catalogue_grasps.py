@@ -19,12 +19,12 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import concurrent.futures  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import handsim  # noqa: E402, F401  (first: handsim.numerics pins the kernels)
 from handsim.grasp import read_grasps, write_grasps  # noqa: E402
+from handsim.pool import process_pool  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_PATH = HERE / "results" / "speed" / "catalogue_grasps.json"
@@ -50,7 +50,7 @@ def plan_set(n: int = 6, seed: int = 0, workers: int = 2, specs=None, log=print)
     specs = list(specs or catalogue_specs())
     jobs = [(s, n, seed) for s in specs]
     out = {}
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         for spec, grasps, cpu, reason in pool.map(_plan, jobs):
             out[spec] = grasps
             log(f"{spec:<34} {len(grasps)} grasps, {cpu:5.1f} s CPU {reason}")

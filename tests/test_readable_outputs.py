@@ -181,6 +181,26 @@ def test_the_plots_say_what_they_show(tmp_path):
     assert "success_vs_grasps_tried.png" in plots.PLOTS
 
 
+def test_many_objects_wrap_onto_rows_instead_of_a_figure_metres_wide(tmp_path):
+    """The catalogue (44 objects) with three planners: at most 24 inches wide, every
+    object on some row."""
+    from PIL import Image
+
+    from handsim.bench import plots
+
+    summary = [
+        {"planner": p, "object": f"ycb:{i:03d}", "top1_sim_success": 0.5, "topk_sim_success": 1}
+        for i in range(44)
+        for p in ("a", "b", "c")
+    ]
+    path = tmp_path / "s.png"
+    plots.success_by_object(path, summary, sim_on=True)
+    width, height = Image.open(path).size
+    assert width <= plots.MAX_WIDTH_IN * 110 + 1 and height > width / 4
+    per_row = int(plots.MAX_WIDTH_IN / (0.6 * 3))
+    assert height >= 4.0 * 110 * -(-44 // per_row) - 1  # one 4-inch row per 13 objects
+
+
 # ------------------------------------------------------------------ naming
 def test_summary_md_readme_and_csv_use_the_same_column_names(tmp_path):
     row = {c: 0.5 for c in SUMMARY_COLUMNS} | {"planner": "p", "object": "ALL", "failures": ""}

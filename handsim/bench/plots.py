@@ -58,21 +58,13 @@ def success_within(
     return rates, len(trials)
 
 
-def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: bool) -> None:
-    """Grouped bars per object and planner: ``top1_sim_success`` (solid) and
-    ``topk_sim_success`` (pale, behind), labelled "top-1 / any" where they differ;
-    ``top1_force_closure_rate`` and ``force_closure_rate`` without physics."""
-    plt = _pyplot()
-    rows = [r for r in summary if r["object"] != "ALL"]
-    planners = list(dict.fromkeys(r["planner"] for r in rows))
-    objects = list(dict.fromkeys(r["object"] for r in rows))
-    top1, anyk = (
-        ("top1_sim_success", "topk_sim_success")
-        if sim_on
-        else ("top1_force_closure_rate", "force_closure_rate")
-    )
-    by = {(r["planner"], r["object"]): r for r in rows}
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(objects) * max(1, len(planners))), 4.0))
+#: Widest figure (inches) of the per-object bars; more objects wrap onto new rows.
+MAX_WIDTH_IN = 24.0
+
+
+def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: int) -> None:
+    """One row of grouped bars: per object, each planner's top-1 (solid) and any (pale);
+    ``slots`` objects' room, so every row's bars are as wide."""
     width = 0.8 / max(1, len(planners))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, planner in enumerate(planners):
@@ -95,9 +87,35 @@ def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: boo
     ax.set_xticks(range(len(objects)))
     labels = [o.split(":", 1)[-1].rsplit("/", 1)[-1] for o in objects]
     ax.set_xticklabels(labels, rotation=60, ha="right", fontsize=8)
+    ax.set_xlim(-0.6, max(slots, len(objects), 1) - 0.4)
     ax.set_ylim(0, 1.3)
-    what = "physics success" if sim_on else "force closure"
     ax.set_ylabel(f"{top1} (solid), {anyk} (pale)", fontsize=8)
+
+
+def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: bool) -> None:
+    """Grouped bars per object and planner: ``top1_sim_success`` (solid) and
+    ``topk_sim_success`` (pale, behind), labelled "top-1 / any" where they differ;
+    ``top1_force_closure_rate`` and ``force_closure_rate`` without physics."""
+    plt = _pyplot()
+    rows = [r for r in summary if r["object"] != "ALL"]
+    planners = list(dict.fromkeys(r["planner"] for r in rows))
+    objects = list(dict.fromkeys(r["object"] for r in rows))
+    top1, anyk = (
+        ("top1_sim_success", "topk_sim_success")
+        if sim_on
+        else ("top1_force_closure_rate", "force_closure_rate")
+    )
+    by = {(r["planner"], r["object"]): r for r in rows}
+    # At most MAX_WIDTH_IN inches wide: many objects wrap onto further rows of bars.
+    per_inch = 0.6 * max(1, len(planners))
+    per_row = max(1, int(MAX_WIDTH_IN / per_inch))
+    chunks = [objects[i : i + per_row] for i in range(0, len(objects), per_row)] or [[]]
+    width_in = max(6.0, per_inch * len(chunks[0]))
+    fig, axes = plt.subplots(len(chunks), 1, figsize=(width_in, 4.0 * len(chunks)), squeeze=False)
+    for ax, chunk in zip(axes[:, 0], chunks, strict=True):
+        _object_bars(ax, plt, chunk, planners, by, top1, anyk, len(chunks[0]))
+    ax = axes[0, 0]
+    what = "physics success" if sim_on else "force closure"
     ax.set_title(
         f"{what.capitalize()} per object and planner (labels: top-1 / any grasp)", fontsize=10
     )
