@@ -32,7 +32,7 @@ Writes (every row has its ``group``)
   ``_nearest``, ``_nearest_symmetric``); a fold without a grasp counts all its 7 key
   points as beyond every threshold;
 * ``loo_objects.csv``: per fold, its symmetry, train and plan times, mean errors,
-  contacts, force closure, ε, the mean agreement of its references up to symmetry;
+  contacts, force closure, ε;
 * ``loo_reference_agreement.csv``: the same fractions for the references against one
   another (each reference of an object with several against the nearest other one,
   as is and up to symmetry): how consistent the references are, the score of a
@@ -112,13 +112,12 @@ def make_groups(records, by_type: bool) -> dict[str, list]:
 def run_fold(group: str, records, key: str, trees: int, samples, seed: int, params: dict):
     """Train on ``records`` without ``key``, plan ``key``, measure: (row, errors)."""
     from handsim.hand import load_hand
-    from handsim.objects import load
     from planners.energy import EnergyPlanner, train_model
 
     hand = load_hand("hand15")
     train = [r for r in records if r.object_key != key]
     refs = [r for r in records if r.object_key == key]
-    obj = load(refs[0].mesh or refs[0].object)
+    obj = refs[0].load_object()
     symmetry = detect_symmetry(obj.mesh)
     row = {"group": group, "object": key, "n_train_grasps": len(train)}
     row |= {"n_reference_grasps": len(refs), "symmetry": symmetry.describe()}
@@ -149,7 +148,6 @@ def run_fold(group: str, records, key: str, trees: int, samples, seed: int, para
 def agreement(groups: dict[str, list]) -> dict[str, dict[str, np.ndarray]]:
     """Per group, the references of each object against the nearest other one."""
     from handsim.hand import load_hand
-    from handsim.objects import load
 
     hand = load_hand("hand15")
     symmetries: dict[str, object] = {}
@@ -159,7 +157,7 @@ def agreement(groups: dict[str, list]) -> dict[str, dict[str, np.ndarray]]:
         for key in dict.fromkeys(r.object_key for r in records):
             refs = [r for r in records if r.object_key == key]
             if key not in symmetries:
-                symmetries[key] = detect_symmetry(load(refs[0].mesh or refs[0].object).mesh)
+                symmetries[key] = detect_symmetry(refs[0].load_object().mesh)
             a, a_sym = reference_agreement(hand, refs, symmetries[key])
             plain.append(a)
             sym.append(a_sym)

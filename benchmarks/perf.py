@@ -12,6 +12,11 @@ Sections
   planners  planner time per object, every available planner (measured here; default
             parameters, or with --quick those of the default `handsim bench` run)
   sim       validation time per grasp, rendering time per frame (benchmarks/bench_sim.py)
+  hull      L1 ε + GWS volume and the force-closure LP per grasp (benchmarks/bench_hull.py)
+  verdict   strict physics verdict per grasp, agreement with the reference settings
+            (benchmarks/bench_verdict.py, the reference verdicts from its cache)
+  throughput force-closure and physics-validated grasps per second on 2 workers
+            (benchmarks/bench_throughput.py; --quick: 2 objects, 1 grasp each)
 
 The other scripts run as subprocesses on one core's worth of BLAS threads; their
 output is printed as it is. Nothing here is a test: numbers depend on the machine.
@@ -34,7 +39,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-SECTIONS = ("fk", "queries", "quality", "planners", "sim")
+SECTIONS = ("fk", "queries", "quality", "planners", "sim", "hull", "verdict", "throughput")
 DEFAULT_OBJECTS = (
     "ycb:055_baseball",
     "ycb:005_tomato_soup_can",
@@ -217,6 +222,16 @@ def main() -> None:
     if "sim" in only:
         print("## Validation per grasp and rendering per frame")
         print(run_script("bench_sim.py", ["--repeats", str(repeats)]), "\n")
+    if "hull" in only:
+        print("## ε + volume and the force-closure LP per grasp")
+        print(run_script("bench_hull.py", ["--repeat", str(repeats)]), "\n")
+    if "verdict" in only:
+        print("## Strict physics verdict per grasp")
+        print(run_script("bench_verdict.py", []), "\n")  # the reference verdicts are cached
+    if "throughput" in only:
+        print("## Throughput on 2 workers")
+        few = ["--objects", *objects[:2], "--grasps", "1"] if args.quick else []
+        print(run_script("bench_throughput.py", few), "\n")
     if args.json:
         Path(args.json).write_text(json.dumps(measured, indent=2) + "\n")
 

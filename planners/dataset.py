@@ -37,7 +37,7 @@ import numpy as np
 from handsim.errors import HandsimError
 from handsim.hand import KEYPOINT_NAMES, load_hand
 from handsim.motion.taxonomy import check_grasp_id
-from handsim.objects import catalogue
+from handsim.objects import catalogue, load
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +66,10 @@ class AnnotatedGrasp:
     @property
     def object_key(self) -> str:
         return self.mesh if self.mesh else self.object
+
+    def load_object(self):
+        """The object of this grasp: its mesh file, else its spec."""
+        return load(self.object_key)
 
     def assignment(self, part: str):
         return self.contacts.get(part, UNASSIGNED)

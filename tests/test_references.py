@@ -102,9 +102,20 @@ def test_journal_keeps_finished_tasks_of_the_same_settings(tmp_path):
     Journal(j.path, {"variants": 3}).add((1, "001_chips_can"), [])
     with j.path.open("a") as f:
         f.write('{"key": {"variants": 7}, "task": [1, "cut')  # a line cut by a crash
+    with j.path.open("a") as f:  # an entry of the older (object, seed) layout
+        f.write(json.dumps({"key": {"variants": 7}, "object": "x", "seed": 0, "rows": []}) + "\n")
     assert j.read() == {(27, "056_tennis_ball"): [{"a": 1}]}
     j.finish()
     assert not j.path.exists() and j.read() == {}
+
+
+def test_a_build_of_some_types_never_replaces_the_shipped_set(capsys):
+    from handsim.cli import main
+
+    before = references.DEFAULT_PATH.stat().st_mtime
+    assert main(["dataset", "references", "--types", "27"]) != 0
+    assert "needs --out" in capsys.readouterr().err
+    assert references.DEFAULT_PATH.stat().st_mtime == before
 
 
 def test_shipped_references_are_labelled_judged_and_consistent():

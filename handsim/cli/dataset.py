@@ -79,7 +79,9 @@ def register(subparsers) -> None:
     )
     r.add_argument("--types", default="all", help="Feix grasp numbers '1,24,...' or 'all'")
     r.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
-    r.add_argument("--out", default=None, help="output .jsonl (default: the shipped set)")
+    r.add_argument(
+        "--out", default=None, help="output .jsonl (default: the shipped set; needs all types)"
+    )
     add_quiet(r)
     r.set_defaults(func=run_references)
     from handsim.cli.motion import register_trajectories
@@ -190,10 +192,12 @@ def run_references(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise HandsimError(f"--workers must be >= 1, got {args.workers}")
     workers = default_workers() if args.workers is None else args.workers
+    if args.out is None and types != references.parse_types("all"):
+        raise HandsimError(
+            "--types other than 'all' needs --out: the shipped reference set holds every type"
+        )
     out = Path(args.out) if args.out else references.DEFAULT_PATH
-    journal = Journal(
-        out.with_name(out.name + ".partial.jsonl"), {"variants": len(references.VARIANTS)}
-    )
+    journal = Journal(out.with_name(out.name + ".partial.jsonl"), references.build_key())
     done = {(int(g), o): rows for (g, o), rows in journal.read().items()}
     todo = [k for k in references.pairs(types) if k not in done]
     if done:

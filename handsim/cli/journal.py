@@ -28,7 +28,7 @@ class Journal:
                 entry = json.loads(line)
             except json.JSONDecodeError:  # a line cut by the crash
                 continue
-            if entry.get("key") == self.key:
+            if entry.get("key") == self.key and "task" in entry:  # older layouts: run again
                 done[tuple(entry["task"])] = entry["rows"]
         return done
 

@@ -22,7 +22,7 @@ from handsim.quality import evaluate
 from handsim.synergy import load_basis
 from planners import features as feat
 from planners.base import PlannerBase, check_n_grasps
-from planners.closing import MAX_PENETRATION, size_reason
+from planners.closing import MAX_PENETRATION, SEARCH_METRICS, ranking_key, size_reason
 from planners.energy import typed
 from planners.energy.align import greedy_alignments, voxel_grids
 from planners.energy.model import PARTS, EnergyModel, pose_vector, resolve_model, rot_z
@@ -63,6 +63,27 @@ class _PriorSamples:
         return cls(x, e_pose_s, q_s, tilt, kp_palm, kp_canon)
 
 
+def _quality_order(grasp: Grasp) -> tuple[bool, float]:
+    """Sort key: force-closure grasps first, then the larger ε."""
+    report = grasp.metrics
+    closed = bool(report is not None and report.force_closure)
+    return (not closed, -(ranking_key(report)[0] if report is not None else 0.0))
+
+
+def force_closure_first(hand, obj, basis, results: list) -> list:
+    """``results`` (energy order) with the force-closure ones first, order kept within
+    each group; force closure from the same search metrics the closing planners use."""
+    closed = []
+    for res in results:
+        c = res["contacts"]
+        stub = Grasp(object_from_palm=res["t"], q=res["q"], contacts=c, mu=c.mu)
+        report = evaluate(hand, obj, stub, basis=basis, metrics=SEARCH_METRICS)
+        closed.append(bool(report.force_closure))
+    return [r for r, c in zip(results, closed, strict=True) if c] + [
+        r for r, c in zip(results, closed, strict=True) if not c
+    ]
+
+
 def certified_results(hand, obj, results, n_grasps: int) -> tuple[list, int]:
     """The first ``n_grasps`` results (best energy first) whose exact penetration
     (handsim.penetration) is at most 1 mm, each with it as ``exact_penetration``, and
@@ -96,8 +117,11 @@ class EnergyPlanner(PlannerBase):
         :class:`EnergyModel`.
     grasp_type : None (the model above), a Feix grasp number (the paper's setting: the
         model trained on that type's reference grasps, planners.energy.typed), or
-        ``"auto"`` (the types of the nearest reference object by shape; the
-        lowest-energy grasps over them). Not with ``model``.
+        ``"auto"`` (the types of the nearest reference object by shape; their grasps
+        merged force closure first, then by ε). Not with ``model``.
+    force_closure_first : rank the solved grasps that are force closure before the
+        others (each group by energy); off by default (the paper ranks by energy
+        alone, which has no force-closure term).
     w_dist, w_feat, w_pose, w_stab, w_isect : energy weights (the paper's defaults).
     dist_unit : length unit of E_dist (m); 1 cm keeps the paper's weights balanced.
     n_samples : surface samples (cap of the 1000·A rule).
@@ -147,6 +171,7 @@ class EnergyPlanner(PlannerBase):
         "voxel": Positive("m"),
         "reach": Float(0.0, unit="m"),
         "normalise_v": Rule("bool"),
+        "force_closure_first": Rule("bool"),
         "contact_tol": Positive("m"),
         "max_penetration": Positive("m"),
         "k": K,
@@ -178,6 +203,7 @@ class EnergyPlanner(PlannerBase):
         voxel: float = 0.01,
         reach: float = 0.02,
         normalise_v: bool = True,
+        force_closure_first: bool = False,
         contact_tol: float = 0.005,
         max_penetration: float = 0.005,
         min_contacts: int = 3,
@@ -206,6 +232,7 @@ class EnergyPlanner(PlannerBase):
         self.voxel = voxel
         self.reach = reach
         self.normalise_v = normalise_v
+        self.force_closure_first = force_closure_first
         self.contact_tol = contact_tol
         self.max_penetration = max_penetration
         self.min_contacts = min_contacts
@@ -289,6 +316,8 @@ class EnergyPlanner(PlannerBase):
                 f"{n_few} with < {self.min_contacts} contacts",
             )
         results.sort(key=lambda r: r["energy"])
+        if self.force_closure_first:
+            results = force_closure_first(hand, obj, basis, results)
         kept, deep = certified_results(hand, obj, results, n_grasps)
         grasps = self._grasps(hand, obj, basis, kept, times, len(results))
         reason = ""
@@ -300,24 +329,29 @@ class EnergyPlanner(PlannerBase):
         return PlanResult(tuple(grasps), reason)
 
     def _plan_typed(self, hand, obj, n_grasps: int, seed: int) -> PlanResult:
-        """Plan with each type's model (one, or those :func:`typed.guess_types` gives)
-        and keep the lowest-energy grasps; each grasp's params name its type."""
+        """Plan with the model of each type (one, or those :func:`typed.guess_types`
+        gives). One type keeps its energy order. Energies of different type models
+        are on different scales (each has its own prior and V_p), so several types
+        are merged by the closing planners' quality order instead: force closure,
+        then ε. Each grasp's rank record holds the type it came from."""
         if self.grasp_type == "auto":
             types = typed.guess_types(obj)
         else:
             types = (typed.check_type(self.grasp_type),)
         found, reasons = [], []
+        params = self.get_params()
         for g in types:
-            sub = type(self)(**(self.get_params() | {"grasp_type": None}))
+            sub = type(self)(**(params | {"grasp_type": None}))
             sub.model = typed.type_model(g)
             result = sub.plan(hand, obj, n_grasps, seed)
-            label = self.get_params() | {"model": None, "grasp_type": self.grasp_type}
             for grasp in result.grasps:
-                params = label | {"grasp_type_used": g}
-                found.append(replace(grasp, params=params))
+                rank = grasp.trace[-1]
+                rank = replace(rank, scores=rank.scores | {"grasp_type": float(g)})
+                found.append(replace(grasp, params=params, trace=(*grasp.trace[:-1], rank)))
             if result.reason:
                 reasons.append(f"type {g}: {result.reason}")
-        found.sort(key=lambda gr: gr.trace[-1].scores["energy"])
+        if len(types) > 1:
+            found.sort(key=_quality_order)
         kept = tuple(found[:n_grasps])
         if len(kept) == n_grasps:
             return PlanResult(kept)

@@ -25,6 +25,7 @@ run on the consistent set with and without the physics filter.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import as_completed
@@ -41,6 +42,7 @@ from handsim.objects import load
 from handsim.penetration import penetration
 from handsim.pool import process_pool
 from handsim.quality import evaluate
+from handsim.sim.config import SimConfig
 from handsim.sim.validate import validate
 from planners.closing import MAX_PENETRATION
 from planners.dataset import AnnotatedGrasp, record_from_grasp
@@ -48,6 +50,9 @@ from planners.dataset import AnnotatedGrasp, record_from_grasp
 #: Placements per (type, object): (dx, dy, roll) of
 #: :func:`handsim.motion.postures.close_rule` — the rule's own, the object's centre
 #: 5 mm along each palm axis, and the object turned 10° either way about the palm normal.
+#: The rule's clearance step then moves the object out along its retreat direction:
+#: the palm normal for every placement but type 23's "between" (along palm y), where
+#: the dy moves are partly undone and a dx move can end far from the rule's.
 VARIANTS: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.0, 0.0),
     (0.005, 0.0, 0.0),
@@ -63,6 +68,16 @@ DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "energy_type_refer
 
 #: Modules a worker imports once (the fork server's preload).
 PRELOAD = ("planners.energy.references",)
+
+
+def build_key(hand_name: str = "hand15") -> dict[str, Any]:
+    """What a journalled build's rows depend on besides the code: the placements, the
+    hand and the simulator settings (a resumed build with others starts afresh)."""
+    return {
+        "variants": [list(v) for v in VARIANTS],
+        "hand": hand_name,
+        "sim": json.loads(json.dumps(SimConfig().to_dict(), default=str)),
+    }
 
 
 def parse_types(text: str | Iterable[int] | None) -> tuple[int, ...]:
@@ -93,7 +108,6 @@ def candidate(hand, grasp_id: int, object_name: str, variant: Sequence[float]) -
     depth = penetration(hand, obj, rule.q, rule.object_from_palm).depth
     source: dict[str, Any] = {
         "generator": "handsim.motion.postures rule",
-        "grasp_type": grasp_id,
         "variant": [round(float(v), 6) for v in variant],
         "status": rule.status,
         "penetration_m": round(float(depth), 6),

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from handsim.errors import HandsimError
-from handsim.objects import load
 from planners import features as feat
 from planners.energy.model import (
     PARTS,
@@ -87,7 +86,7 @@ def _training_rows(records, objects, cache, seed, n_samples, joint_names):
         if key not in cache:
             obj = objects.get(key)
             if obj is None:
-                obj = load(rec.mesh or rec.object)
+                obj = rec.load_object()
             samples = feat.surface_samples(obj.mesh, seed=seed, n=n_samples)
             cache[key] = (samples, feat.geodesic_graph(obj.mesh))
         samples, graph = cache[key]

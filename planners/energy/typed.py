@@ -9,7 +9,8 @@ process (deterministic: seed 0, 30 trees).
 Without a type the planner either keeps its pooled model (``grasp_type=None``) or
 guesses (``grasp_type="auto"``, :func:`guess_types`): the nearest reference object by
 shape — principal extents, compared on a log scale, i.e. by proportions and size —
-gives its grasp types, and the planner keeps the lowest-energy grasps over them.
+gives its grasp types; the planner merges their grasps force closure first, then by ε
+(energies of different type models are on different scales).
 """
 
 from __future__ import annotations
@@ -48,6 +49,11 @@ def references(path: str | Path | None = None) -> dict[int, tuple[AnnotatedGrasp
 
 def check_type(grasp_type, path: str | Path | None = None) -> int:
     """A Feix number with references in ``path``, or an error listing those there are."""
+    if isinstance(grasp_type, bool) or not isinstance(grasp_type, int | np.integer):
+        raise HandsimError(
+            "grasp_type must be None (the pooled model), 'auto' (guessed from the shape) or "
+            f"a Feix grasp number 1..33, got {grasp_type!r}"
+        )
     g = check_grasp_id(grasp_type, "grasp_type")
     refs = references(path)
     if g not in refs:
