@@ -12,7 +12,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from handsim import kinematics, urdf_build
+from handsim import hand_poses, kinematics, urdf_build
 from handsim.errors import AssetError, HandsimError
 from handsim.hand import Hand, load_hand, model_dir
 
@@ -94,7 +94,8 @@ def test_fk_matches_pybullet(model, rng):
 @pytest.mark.parametrize("name", sorted(urdf_build.MODELS))
 def test_committed_urdf_and_poses_equal_fresh_build(name, tmp_path):
     """`python -m handsim.urdf_build` reproduces every model folder: the URDF byte for
-    byte; poses.toml is kept when every value is within POSE_TOL of the fresh solve
+    byte; poses.toml is kept when every value is within POSE_TOL of the fresh solve,
+    the pinch pose when it solves the pinch problem as well as the fresh one
     (the pinch pose's last printed digit moves with the BLAS build), and then the
     regenerated folder equals the committed one byte for byte."""
     import tomllib
@@ -105,8 +106,14 @@ def test_committed_urdf_and_poses_equal_fresh_build(name, tmp_path):
     fresh = tomllib.loads(urdf_build.build_poses(name))["poses"]
     assert committed.keys() == fresh.keys()
     for pose in committed:
+        if pose == "pinch":  # many near-equal solutions: the committed one solves it as well
+            urdf = folder / f"{name}.urdf"
+            assert hand_poses.pinch_cost(urdf, committed[pose]) <= (
+                hand_poses.pinch_cost(urdf, fresh[pose]) + hand_poses.PINCH_COST_TOL
+            )
+            continue
         for joint, value in committed[pose].items():
-            assert value == pytest.approx(fresh[pose][joint], abs=urdf_build.POSE_TOL), (
+            assert value == pytest.approx(fresh[pose][joint], abs=hand_poses.POSE_TOL), (
                 pose,
                 joint,
             )
