@@ -54,7 +54,6 @@ import argparse
 import csv
 import sys
 import time
-from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
@@ -165,22 +164,18 @@ def agreement(groups: dict[str, list]) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
-def run_folds(tasks, args, params, workers: int):
-    """(row, errors) of every (group, records, key) task, in task order."""
-    fold_args = (args.trees, args.samples, args.seed, params)
-    if workers <= 1:
-        for t in tasks:
-            yield run_fold(*t, *fold_args)
-        return
-    from handsim.pool import process_pool
+def run_folds(tasks, args, params, workers: int) -> list:
+    """(row, errors) of every (group, records, key) task, in task order; each row is
+    printed as its fold ends."""
+    from handsim.pool import run_ordered
 
-    with process_pool(workers, ("planners.energy",)) as ex:
-        futures = {ex.submit(run_fold, *t, *fold_args): i for i, t in enumerate(tasks)}
-        done = {}
-        for fut in as_completed(futures):
-            done[futures[fut]] = fut.result()
-            print(done[futures[fut]][0], file=sys.stderr, flush=True)
-        yield from (done[i] for i in range(len(tasks)))
+    fold_args = (args.trees, args.samples, args.seed, params)
+    jobs = {i: (*t, *fold_args) for i, t in enumerate(tasks)}
+
+    def show(_, result) -> None:
+        print(result[0], file=sys.stderr, flush=True)
+
+    return list(run_ordered(run_fold, jobs, workers, ("planners.energy",), None, show).values())
 
 
 def plot(path: Path, curves: dict[str, dict[str, np.ndarray]], title: str) -> None:
@@ -298,8 +293,6 @@ def main(argv=None) -> int:
         rows.append(row)
         for n in ERRORS:
             errors[row["group"]][n].append(errs[n])
-        if args.workers <= 1:
-            print(row, file=sys.stderr, flush=True)
     curves = {g: {n: np.array(e).reshape(-1, 7) for n, e in c.items()} for g, c in errors.items()}
     write_curves(out / "loo_curve.csv", curves)
     write_rows(out / "loo_objects.csv", rows)

@@ -11,7 +11,6 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import as_completed
 from typing import Any
 
 from handsim import pipeline, robustness
@@ -19,7 +18,7 @@ from handsim.bench.executor import PRELOAD
 from handsim.errors import HandsimError
 from handsim.hand import KEYPOINT_NAMES, load_hand
 from handsim.objects import load
-from handsim.pool import process_pool
+from handsim.pool import run_ordered
 from handsim.sim.validate import validate as sim_validate
 from planners.dataset import AnnotatedGrasp, record_from_grasp
 
@@ -156,29 +155,17 @@ def robustness_table(
     number of worker processes; ``progress(done, total)`` per task. ``done`` holds the
     rows of (object, seed) tasks already run (they are not run again);
     ``on_task(spec, seed, rows)`` is called as each new task finishes (to save it)."""
-    keys = [(spec, s) for spec in objects for s in seeds]
+    tasks = {(spec, s): (hand_name, spec, planner, budget, s) for spec in objects for s in seeds}
     done = done or {}
-    results = {k: done[k] for k in keys if k in done}
-    todo = [k for k in keys if k not in results]
-
-    already = len(results)
+    n_todo, n_new = sum(k not in done for k in tasks), 0
 
     def finished(key: tuple[str, int], rows: list[dict[str, Any]]) -> None:
-        results[key] = rows
+        nonlocal n_new
+        n_new += 1
         if on_task is not None:
             on_task(key[0], key[1], rows)
         if progress is not None:
-            progress(len(results) - already, len(todo))
+            progress(n_new, n_todo)
 
-    if workers <= 1:
-        for key in todo:
-            finished(key, robustness_rows(hand_name, key[0], planner, budget, key[1]))
-    else:
-        with process_pool(workers, PRELOAD) as ex:
-            futures = {
-                ex.submit(robustness_rows, hand_name, key[0], planner, budget, key[1]): key
-                for key in todo
-            }
-            for fut in as_completed(futures):
-                finished(futures[fut], fut.result())
-    return [row for key in keys for row in results[key]]
+    results = run_ordered(robustness_rows, tasks, workers, PRELOAD, done, finished)
+    return [row for rows in results.values() for row in rows]

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
 
 from handsim import numerics
 from handsim.quiet import quiet_worker
@@ -48,3 +49,35 @@ def process_pool(workers: int, preload: Sequence[str] = ()) -> ProcessPoolExecut
     return ProcessPoolExecutor(
         max_workers=workers, mp_context=mp_context(preload), initializer=quiet_worker
     )
+
+
+def run_ordered(
+    fn: Callable[..., Any],
+    tasks: Mapping[Hashable, tuple],
+    workers: int,
+    preload: Sequence[str] = (),
+    done: Mapping[Hashable, Any] | None = None,
+    on_result: Callable[[Hashable, Any], None] | None = None,
+) -> dict[Hashable, Any]:
+    """``fn(*args)`` of every task (key -> args) not already in ``done``, in this
+    process (``workers`` ≤ 1) or a :func:`process_pool`; the results keyed and ordered
+    as ``tasks`` whatever the number of workers. ``on_result(key, result)`` is called
+    as each new task finishes (to save it, count it, print it)."""
+    done = done or {}
+    results = {k: done[k] for k in tasks if k in done}
+
+    def finished(key: Hashable, result: Any) -> None:
+        results[key] = result
+        if on_result is not None:
+            on_result(key, result)
+
+    todo = [k for k in tasks if k not in results]
+    if workers <= 1:
+        for key in todo:
+            finished(key, fn(*tasks[key]))
+    else:
+        with process_pool(workers, preload) as ex:
+            futures = {ex.submit(fn, *tasks[key]): key for key in todo}
+            for fut in as_completed(futures):
+                finished(futures[fut], fut.result())
+    return {k: results[k] for k in tasks}

@@ -28,7 +28,6 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import as_completed
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,7 @@ from handsim.motion.postures import close_rule
 from handsim.motion.taxonomy import GRASP_IDS, GRASP_OBJECTS, check_grasp_id
 from handsim.objects import load
 from handsim.penetration import penetration
-from handsim.pool import process_pool
+from handsim.pool import run_ordered
 from handsim.quality import evaluate
 from handsim.sim.config import SimConfig
 from handsim.sim.validate import validate
@@ -148,27 +147,20 @@ def build(
     """The records of every (type, object) pair of ``types``, in type then
     :data:`GRASP_OBJECTS` order whatever the number of workers; ``done`` holds pairs
     already built (not run again), ``on_pair`` is called as each new pair finishes."""
-    keys = pairs(types)
+    tasks = {key: key for key in pairs(types)}
     done = done or {}
-    results = {k: done[k] for k in keys if k in done}
-    todo = [k for k in keys if k not in results]
+    n_todo, n_new = sum(k not in done for k in tasks), 0
 
     def finished(key: tuple[int, str], rows: list[dict]) -> None:
-        results[key] = rows
+        nonlocal n_new
+        n_new += 1
         if on_pair is not None:
             on_pair(key[0], key[1], rows)
         if progress is not None:
-            progress(len(results) - (len(keys) - len(todo)), len(todo))
+            progress(n_new, n_todo)
 
-    if workers <= 1:
-        for key in todo:
-            finished(key, pair_records(*key))
-    else:
-        with process_pool(workers, PRELOAD) as ex:
-            futures = {ex.submit(pair_records, *key): key for key in todo}
-            for fut in as_completed(futures):
-                finished(futures[fut], fut.result())
-    return [row for key in keys for row in results[key]]
+    results = run_ordered(pair_records, tasks, workers, PRELOAD, done, finished)
+    return [row for rows in results.values() for row in rows]
 
 
 def held_only(records: Iterable[AnnotatedGrasp]) -> list[AnnotatedGrasp]:

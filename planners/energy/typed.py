@@ -39,12 +39,17 @@ def _references(path: str, mtime: float) -> dict[int, tuple[AnnotatedGrasp, ...]
     return {g: tuple(r) for g, r in by_type(held_only(read_jsonl(path))).items()}
 
 
-def references(path: str | Path | None = None) -> dict[int, tuple[AnnotatedGrasp, ...]]:
-    """Feix type -> its reference grasps that held (types without one are absent)."""
+def _file(path: str | Path | None) -> tuple[str, float]:
+    """(resolved path, modification time) of a reference file: the caches' key."""
     p = Path(path) if path is not None else DEFAULT_PATH
     if not p.is_file():
         raise HandsimError(f"reference grasp file not found: {p}")
-    return _references(str(p.resolve()), p.stat().st_mtime)
+    return str(p.resolve()), p.stat().st_mtime
+
+
+def references(path: str | Path | None = None) -> dict[int, tuple[AnnotatedGrasp, ...]]:
+    """Feix type -> its reference grasps that held (types without one are absent)."""
+    return _references(*_file(path))
 
 
 def check_type(grasp_type, path: str | Path | None = None) -> int:
@@ -74,9 +79,7 @@ def _model(grasp_type: int, path: str, mtime: float) -> EnergyModel:
 
 def type_model(grasp_type, path: str | Path | None = None) -> EnergyModel:
     """The energy model trained on the held reference grasps of one type."""
-    g = check_type(grasp_type, path)
-    p = Path(path) if path is not None else DEFAULT_PATH
-    return _model(g, str(p.resolve()), p.stat().st_mtime)
+    return _model(check_type(grasp_type, path), *_file(path))
 
 
 def shape_key(obj) -> np.ndarray:
@@ -86,22 +89,20 @@ def shape_key(obj) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _object_key(spec: str, mesh: str | None) -> tuple[float, ...]:
-    return tuple(shape_key(load(mesh or spec)))
+def _object_shape(object_key: str) -> tuple[float, ...]:
+    return tuple(shape_key(load(object_key)))
 
 
 def guess_types(obj, path: str | Path | None = None) -> tuple[int, ...]:
     """The grasp types of the reference object nearest ``obj`` by :func:`shape_key`."""
     refs = references(path)
-    owners: dict[tuple[str, str | None], list[int]] = {}
+    owners: dict[str, set[int]] = {}
     for g, records in refs.items():
         for r in records:
-            owners.setdefault((r.object, r.mesh), [])
-            if g not in owners[(r.object, r.mesh)]:
-                owners[(r.object, r.mesh)].append(g)
+            owners.setdefault(r.object_key, set()).add(g)
     if not owners:
         raise HandsimError("the reference grasp file holds no grasp that held")
     key = shape_key(obj)
     items = sorted(owners.items())
-    dist = [float(np.linalg.norm(key - np.array(_object_key(*o)))) for o, _ in items]
+    dist = [float(np.linalg.norm(key - np.array(_object_shape(o)))) for o, _ in items]
     return tuple(sorted(items[int(np.argmin(dist))][1]))
