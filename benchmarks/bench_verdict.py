@@ -31,7 +31,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import csv  # noqa: E402
-import functools  # noqa: E402
 import hashlib  # noqa: E402
 import json  # noqa: E402
 import statistics  # noqa: E402
@@ -41,7 +40,7 @@ from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from catalogue_grasps import DEFAULT_PATH, load_or_plan  # noqa: E402
+from catalogue_grasps import DEFAULT_PATH, load_or_plan, worker_hand, worker_object  # noqa: E402
 
 import handsim  # noqa: E402, F401  (first: handsim.numerics pins the kernels)
 from handsim.pool import process_pool  # noqa: E402
@@ -51,29 +50,15 @@ RESULTS = Path(__file__).resolve().parent / "results" / "speed"
 FIELDS = ("index", "object", "success", "status", "cpu_s", "steps", "reason")
 
 
-@functools.cache
-def _hand():
-    from handsim.hand import load_hand
-
-    return load_hand("hand15")
-
-
-@functools.cache
-def _object(spec: str):
-    from handsim.objects import load
-
-    return load(spec)
-
-
 def _validate(job) -> dict:
     index, grasp, fields = job
     from handsim.sim.validate import validate
 
     cfg = SimConfig(**fields)  # a SimConfig does not pickle (its torque-cap mapping)
 
-    obj = _object(grasp.object_spec)
+    obj = worker_object(grasp.object_spec)
     t0 = time.process_time()
-    r = validate(_hand(), obj, grasp, protocol="disturb", config=cfg)
+    r = validate(worker_hand(), obj, grasp, protocol="disturb", config=cfg)
     cpu = time.process_time() - t0
     return {
         "index": index,

@@ -19,6 +19,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -28,6 +29,22 @@ from handsim.pool import process_pool  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_PATH = HERE / "results" / "speed" / "catalogue_grasps.json"
+
+
+@functools.cache
+def worker_hand():
+    """hand15, loaded once per (worker) process: the hand the shared set was planned for."""
+    from handsim.hand import load_hand
+
+    return load_hand("hand15")
+
+
+@functools.cache
+def worker_object(spec: str):
+    """The object of a spec, loaded once per (worker) process."""
+    from handsim.objects import load
+
+    return load(spec)
 
 
 def _plan(job: tuple[str, int, int]):

@@ -23,7 +23,7 @@ from pathlib import Path
 from handsim.bench.tables import TIMING_COLUMNS
 
 REFERENCE = Path(__file__).resolve().parent / "results" / "quick"
-RATES = ("force_closure_rate", "top1_sim_success", "topk_sim_success")
+RATES = ("force_closure_rate", "top1_sim_success", "topk_sim_success", "top1_heldout_success")
 
 
 def read_summary(run: Path) -> dict[str, dict[str, str]]:

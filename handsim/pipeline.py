@@ -19,6 +19,7 @@ import planners
 from handsim import robustness
 from handsim.errors import HandsimError
 from handsim.grasp import Grasp, PlanResult
+from handsim.sim import robust
 from handsim.sim.config import SimConfig
 from handsim.sim.validate import PROTOCOLS, validate
 from planners.base import check_n_grasps
@@ -48,15 +49,22 @@ class PhysicsRanked:
     budget : candidates asked of the planner and simulated at most (at least
         ``n_grasps`` are asked for).
     sim : SimConfig of the validation (None: the defaults).
-    Within each group (held, failed, not simulated) the planner's order is kept.
-    Validation is deterministic (seed 0, no pose noise); its time is plan time.
+    trials : perturbed executions (handsim.sim.robust, on selection seeds) of each
+        candidate that holds at its planned pose; the held ones are then
+        ranked by the fraction of all its runs that held. 0: the planned pose only.
+    Within each group (held, failed, not simulated) and rate the planner's order is
+    kept. Each run is deterministic; its time is plan time. The verdict attached
+    (``Grasp.sim``) is the planned pose's.
     """
 
-    def __init__(self, planner, protocol: str = "disturb", budget: int = 8, sim=None):
+    def __init__(
+        self, planner, protocol: str = "disturb", budget: int = 8, sim=None, trials: int = 0
+    ):
         self.planner = planner
         self.protocol = protocol
         self.budget = budget
         self.sim = sim
+        self.trials = trials
 
     @property
     def name(self) -> str:
@@ -67,6 +75,7 @@ class PhysicsRanked:
             **self.planner.get_params(),
             "physics_protocol": self.protocol,
             "physics_budget": self.budget,
+            "physics_trials": self.trials,
         }
 
     def check_params(self) -> None:
@@ -76,6 +85,10 @@ class PhysicsRanked:
                 f"physics protocol must be one of {list(PROTOCOLS)}, got {self.protocol!r}"
             )
         _check_budget("physics_budget", self.budget)
+        try:
+            robust.check_runs(self.trials)
+        except HandsimError as exc:
+            raise HandsimError(f"physics_trials: {exc}") from None
         if self.sim is not None and not isinstance(self.sim, SimConfig):
             raise HandsimError(f"sim must be a SimConfig or None, got {type(self.sim).__name__}")
 
@@ -84,7 +97,15 @@ class PhysicsRanked:
         self.check_params()
         found = self.planner.plan(hand, obj, max(n_grasps, self.budget), seed)
         ranked = physics_rank(
-            hand, obj, list(found), self.protocol, n_grasps, self.budget, self.sim
+            hand,
+            obj,
+            list(found),
+            self.protocol,
+            n_grasps,
+            self.budget,
+            self.sim,
+            self.trials,
+            seed,
         )[:n_grasps]
         reason = found.reason if not ranked else ""
         if ranked and len(ranked) < n_grasps:
@@ -93,28 +114,48 @@ class PhysicsRanked:
 
 
 def physics_rank(
-    hand, obj, grasps: list[Grasp], protocol: str, n_grasps: int, budget: int, sim=None
+    hand,
+    obj,
+    grasps: list[Grasp],
+    protocol: str,
+    n_grasps: int,
+    budget: int,
+    sim=None,
+    trials: int = 0,
+    seed: int = 0,
 ) -> list[Grasp]:
     """The force-closure grasps validated in order, those that held first; grasps
-    without force closure last. At most ``budget`` are simulated, none once
-    ``n_grasps`` have held."""
+    without force closure last. At most ``budget`` are simulated. With ``trials``, a
+    grasp that holds at its planned pose is run again that many times perturbed
+    (the selection seeds of the object's spec and the plan ``seed``) and the held ones
+    are ordered by the fraction of runs held; the simulation stops once ``n_grasps``
+    have held every run."""
     closed = [g for g in grasps if _closed(g)]
     others = [g for g in grasps if not _closed(g)]
     held, failed, rest = [], [], []
+    key = getattr(obj, "spec", None) or getattr(obj, "name", "")
+    seeds = robust.selection_seeds(key, seed, trials)
+    perturbed = robust.perturbed_config(sim)
     for i, grasp in enumerate(closed):
-        if i >= budget or len(held) >= n_grasps:
+        if i >= budget or sum(rate == 1.0 for rate, _ in held) >= n_grasps:
             rest.append(grasp)
             continue
         result = validate(hand, obj, grasp, protocol=protocol, seed=0, config=sim)
         checked = grasp.replace(sim=result)
-        (held if result.success else failed).append(checked)
+        if not result.success:
+            failed.append(checked)
+            continue
+        runs = [result]
+        runs += [validate(hand, obj, grasp, protocol, seed=s, config=perturbed) for s in seeds]
+        held.append((robust.hold_rate(runs), checked))
     log.info(
-        "physics check (%s): %d of %d simulated grasps held",
+        "physics check (%s): %d of %d simulated grasps held at the planned pose",
         protocol,
         len(held),
         len(held) + len(failed),
     )
-    return held + failed + rest + others
+    held.sort(key=lambda item: -item[0])  # stable: the planner's order among equals
+    return [g for _, g in held] + failed + rest + others
 
 
 class PredictorRanked:
@@ -167,7 +208,8 @@ def available() -> list[str]:
 def get(name: str, sim: SimConfig | None = None, **params: Any):
     """A planner by name, parameters checked; ``"<name>-physics"`` wraps it in
     :class:`PhysicsRanked`, which also takes ``physics_protocol`` ("disturb"),
-    ``physics_budget`` (8) and the ``sim`` config of its validation;
+    ``physics_budget`` (8), ``physics_trials`` (0) and the ``sim`` config of its
+    validation;
     ``"<name>-ranked"`` in :class:`PredictorRanked`, which takes ``rank_budget`` (8)."""
     if name.endswith(RANKED_SUFFIX):
         budget = params.pop("rank_budget", 8)
@@ -178,7 +220,8 @@ def get(name: str, sim: SimConfig | None = None, **params: Any):
         return planners.get(name, **params)
     protocol = params.pop("physics_protocol", "disturb")
     budget = params.pop("physics_budget", 8)
+    trials = params.pop("physics_trials", 0)
     inner = planners.get(name[: -len(PHYSICS_SUFFIX)], **params)
-    wrapped = PhysicsRanked(inner, protocol, budget, sim)
+    wrapped = PhysicsRanked(inner, protocol, budget, sim, trials)
     wrapped.check_params()
     return wrapped

@@ -11,6 +11,7 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from handsim.bench import default_config, load_config, quick, run_bench
@@ -102,6 +103,24 @@ def write(tmp_path: Path, text: str) -> Path:
             "unique",
         ),
         ("objects = [", "not valid TOML"),
+        (
+            'objects = ["ycb:mug"]\nheldout = {runs = -1}\n[[planners]]\nname = "synergy"',
+            "heldout.runs: perturbed executions must be a non-negative integer",
+        ),
+        (
+            'objects = ["ycb:mug"]\nheldout = {trials = 3}\n[[planners]]\nname = "synergy"',
+            "heldout: unknown key(s) ['trials']",
+        ),
+        (
+            'objects = ["ycb:mug"]\nheldout = {pose_noise_m = 0, pose_noise_rad = 0}\n'
+            '[[planners]]\nname = "synergy"',
+            "with no pose noise",
+        ),
+        (
+            'objects = ["ycb:mug"]\nheldout = {pose_noise_m = "1 mm"}\n'
+            '[[planners]]\nname = "synergy"',
+            "heldout.pose_noise_m must be a number",
+        ),
     ],
 )
 def test_config_errors_name_the_culprit(tmp_path, text, message):
@@ -225,6 +244,56 @@ def test_repair_drops_partial_lines_and_partial_trials(tmp_path):
     assert text.endswith("\n") and text.count("\n") == 4
     assert text.splitlines()[0].split(",") == list(COLUMNS)
     assert repair(path).describe() == ""  # a clean file: nothing more to discard
+
+
+def test_a_trials_table_from_before_the_heldout_columns_still_reads(tmp_path):
+    from handsim.bench.tables import ADDED_COLUMNS
+
+    older = [c for c in COLUMNS if c not in ADDED_COLUMNS]
+    row = dict.fromkeys(older, "")
+    row |= {"object": "a", "planner": "p", "seed": "0", "rank": "0", "status": "ok"}
+    row |= {"n_grasps": "1", "sim_success": "True"}
+    path = tmp_path / "trials.csv"
+    path.write_text(",".join(older) + "\n" + ",".join(row[c] for c in older) + "\n")
+    (read,) = read_trials(path)
+    assert list(read) == list(COLUMNS)
+    assert read["sim_success"] == "True" and read["heldout_success_rate"] == ""
+    path.write_text("object,planner\na,p\n")
+    with pytest.raises(HandsimError, match="header does not match"):
+        read_trials(path)
+
+
+def test_the_heldout_rate_is_averaged_over_trials_with_empty_trials_as_zero():
+    from handsim.bench.summary import group_stats
+
+    def row(seed, rank, held, rate, status="ok"):
+        return {
+            "object": "o",
+            "seed": seed,
+            "rank": rank,
+            "status": status,
+            "error": "",
+            "sim_success": held,
+            "heldout_runs": "3" if rate != "" else "",
+            "heldout_success_rate": rate,
+            "force_closure": "True",
+        }
+
+    rows = [
+        row(0, 0, "True", "0.6666666666666666"),
+        row(0, 1, "True", ""),
+        row(1, 0, "True", "0.0"),
+        {**row(2, -1, "", ""), "status": "no_grasp", "error": "nothing"},
+        row(3, 0, "False", "1.0"),
+    ]
+    stats = group_stats(rows, sim_on=True)
+    assert stats["top1_sim_success"] == pytest.approx(2 / 4)
+    assert stats["top1_heldout_success"] == pytest.approx((2 / 3 + 0 + 0 + 1) / 4)
+    per_seed = [2 / 3, 0.0, 0.0, 1.0]
+    assert stats["top1_heldout_success_seed_sd"] == pytest.approx(np.std(per_seed, ddof=1))
+    # no held-out grading in the rows: the column stays empty
+    bare = [{**r, "heldout_runs": "", "heldout_success_rate": ""} for r in rows]
+    assert group_stats(bare, sim_on=True)["top1_heldout_success"] is None
 
 
 def test_reason_classes_drop_numbers_and_details():

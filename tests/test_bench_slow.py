@@ -253,10 +253,17 @@ grasps = 2
             assert 0.0 <= float(r["sim_max_rot_deg"]) <= 180.0
             assert float(r["sim_time_s"]) > 0.0
         assert float(r["plan_time_s"]) > 0.0
+        # the top grasp is re-validated 3 times with the palm perturbed (the default)
+        if r["rank"] == "0":
+            assert r["heldout_runs"] == "3"
+            assert round(3 * float(r["heldout_success_rate"]), 9) in (0, 1, 2, 3)
+        else:
+            assert r["heldout_runs"] == r["heldout_success_rate"] == ""
     summary = read_csv(out / "summary.csv")
     assert {r["planner"] for r in summary} == {"synergy", "anneal"}
     for r in summary:
-        for col in ("force_closure_rate", "top1_sim_success", "topk_sim_success"):
+        cols = ("force_closure_rate", "top1_sim_success", "topk_sim_success")
+        for col in (*cols, "top1_heldout_success"):
             assert r[col] == "" or 0.0 <= float(r[col]) <= 1.0
         assert float(r["top1_sim_success"]) <= float(r["topk_sim_success"])
     meta = json.loads((out / "manifest.json").read_text())

@@ -33,11 +33,17 @@ def _grasp(i: int, report) -> Grasp:
     return Grasp(object_from_palm=t, q=np.zeros(15), metrics=report)
 
 
-def _fake_validate(holds: set[int], calls: list[int]):
+def _fake_validate(holds: set[int], calls: list[int], perturbed_holds=None):
+    """A validator: grasp i holds at its planned pose when i is in ``holds`` and, with
+    the palm perturbed (seed s), when (i, s) is in ``perturbed_holds`` (default: as at
+    the planned pose)."""
+
     def validate(hand, obj, grasp, protocol="disturb", seed=0, config=None):
         i = int(grasp.object_from_palm[0, 3])
-        calls.append(i)
-        return SimResult(success=i in holds, status="ok", reason="", protocol=protocol, seed=seed)
+        noisy = config is not None and config.pose_noise_m > 0
+        calls.append((i, seed) if noisy else i)
+        ok = (i, seed) in perturbed_holds if noisy and perturbed_holds is not None else i in holds
+        return SimResult(success=ok, status="ok", reason="", protocol=protocol, seed=seed)
 
     return validate
 
@@ -67,6 +73,33 @@ def test_stops_at_n_grasps_held_respects_the_budget_and_skips_non_closure(
     ranked = pipeline.physics_rank(None, None, [open_grasp, *grasps], "disturb", 2, 3)
     assert calls == [0, 1, 2]
     assert int(ranked[-1].object_from_palm[0, 3]) == 9 and ranked[-1].sim is None
+
+
+def test_with_trials_held_grasps_rank_by_their_perturbed_hold_rate(monkeypatch, closure_report):
+    from handsim.sim import robust
+
+    calls: list = []
+    s1, s2 = robust.selection_seeds("", 0, 2)  # obj None: an empty key, plan seed 0
+    # 1 and 3 hold at the planned pose; perturbed, 3 holds twice and 1 once; 0 fails
+    # at the planned pose and is never perturbed, whatever it would do
+    perturbed = {(1, s1), (3, s1), (3, s2), (0, s1), (0, s2)}
+    monkeypatch.setattr(pipeline, "validate", _fake_validate({1, 3}, calls, perturbed))
+    grasps = [_grasp(i, closure_report) for i in range(4)]
+    ranked = pipeline.physics_rank(None, None, grasps, "disturb", 4, 4, trials=2)
+    assert [int(g.object_from_palm[0, 3]) for g in ranked] == [3, 1, 0, 2]
+    assert calls == [0, 1, (1, s1), (1, s2), 2, 3, (3, s1), (3, s2)]
+    # the verdict attached is the planned pose's
+    assert [g.sim.seed for g in ranked[:2]] == [0, 0] and ranked[0].sim.success
+    # one grasp that held every run is enough for n_grasps = 1: the rest is not simulated
+    calls.clear()
+    ranked = pipeline.physics_rank(None, None, grasps[::-1], "disturb", 1, 4, trials=2)
+    assert calls == [3, (3, s1), (3, s2)] and int(ranked[0].object_from_palm[0, 3]) == 3
+    # the seeds are the selection range, never the bench's grading range
+    assert max(s1, s2) < robust.GRADING_SEED_BASE
+    # another plan seed draws other perturbations
+    calls.clear()
+    pipeline.physics_rank(None, None, grasps[3:], "disturb", 1, 1, trials=2, seed=1)
+    assert [c[1] for c in calls[1:]] == list(robust.selection_seeds("", 1, 2)) != [s1, s2]
 
 
 class _Fixed(PlannerBase):
@@ -115,6 +148,9 @@ def test_names_and_bad_parameters():
         pipeline.get("synergy-physics", physics_protocol="shake")
     with pytest.raises(HandsimError, match="physics_budget must be a positive integer"):
         pipeline.get("synergy-physics", physics_budget=0)
+    with pytest.raises(HandsimError, match="physics_trials: perturbed executions must be"):
+        pipeline.get("synergy-physics", physics_trials=-1)
+    assert pipeline.get("synergy-physics", physics_trials=2).get_params()["physics_trials"] == 2
     with pytest.raises(HandsimError, match="has no parameter"):
         pipeline.get("synergy", physics_budget=3)  # only the -physics names take it
 

@@ -17,6 +17,10 @@ Schema (every key but ``objects`` and ``planners`` is optional)::
     timeout_s = 900            # a trial running longer becomes an error row (local pool)
     sim = { disturb_time = 2.0 }   # SimConfig fields of the validation (and of the
                                # "-physics" planners' own checks); default: SimConfig()
+    heldout = { runs = 3, pose_noise_m = 0.001, pose_noise_rad = 0.01745 }
+                               # the top grasp of each trial re-validated with the palm
+                               # perturbed, seeds no planner selects with
+                               # (handsim.sim.robust); runs = 0 turns it off
 
     [[planners]]
     name = "synergy"           # registry name, "<name>-physics" or "module:Class"
@@ -34,6 +38,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -43,6 +48,7 @@ from handsim import pipeline
 from handsim.bench.specs import expand_objects
 from handsim.errors import HandsimError
 from handsim.hand import DEFAULT_HAND, check_hand_name
+from handsim.sim import robust
 from handsim.sim.config import SimConfig
 
 log = logging.getLogger(__name__)
@@ -59,10 +65,18 @@ TOP_KEYS = {
     "demo",
     "timeout_s",
     "sim",
+    "heldout",
     "planners",
     "quick",
 }
 PLANNER_KEYS = {"name", "label", "params", "quick_params"}
+HELDOUT_KEYS = ("runs", "pose_noise_m", "pose_noise_rad")
+#: The held-out grading of a config without a ``heldout`` table.
+HELDOUT_DEFAULT = {
+    "runs": 3,
+    "pose_noise_m": robust.POSE_NOISE_M,
+    "pose_noise_rad": robust.POSE_NOISE_RAD,
+}
 QUICK_KEYS = {"objects", "grasps", "seeds"}
 QUICK_MAX_OBJECTS = 6
 
@@ -130,6 +144,7 @@ class BenchConfig:
     quick_grasps: int = 2
     quick_seeds: tuple[int, ...] = (0,)
     sim: dict[str, Any] = field(default_factory=dict)  #: SimConfig fields given
+    heldout: dict[str, Any] = field(default_factory=lambda: dict(HELDOUT_DEFAULT))
     source: str = "<default>"
     is_quick: bool = False
 
@@ -143,6 +158,7 @@ class BenchConfig:
             "objects": list(self.objects),
             "planners": [p.to_dict() for p in self.planners],
             "sim": sim_config(self.sim).to_dict(),
+            "heldout": dict(self.heldout),
             "grasps": self.grasps,
             "seeds": list(self.seeds),
             "protocol": self.protocol,
@@ -217,6 +233,34 @@ def _check_planners(specs: list[PlannerSpec], sim: dict[str, Any]) -> None:
         raise HandsimError(f"planners: labels must be unique, got {dupes} twice; set label = ...")
 
 
+def parse_heldout(value: Any) -> dict[str, Any]:
+    """The ``heldout`` table, completed from :data:`HELDOUT_DEFAULT` and checked."""
+    if not isinstance(value, dict):
+        raise HandsimError(f"heldout must be a table {list(HELDOUT_KEYS)}, got {value!r}")
+    unknown = sorted(set(value) - set(HELDOUT_KEYS))
+    if unknown:
+        raise HandsimError(f"heldout: unknown key(s) {unknown}; allowed: {list(HELDOUT_KEYS)}")
+    out = {**HELDOUT_DEFAULT, **value}
+    runs = out["runs"]
+    if isinstance(runs, bool) or not isinstance(runs, int):
+        raise HandsimError(f"heldout.runs must be an integer, got {runs!r}")
+    try:
+        robust.check_runs(runs)
+    except HandsimError as exc:
+        raise HandsimError(f"heldout.runs: {exc}") from None
+    for key in ("pose_noise_m", "pose_noise_rad"):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < math.inf:
+            raise HandsimError(f"heldout.{key} must be a number >= 0, got {v!r}")
+        out[key] = float(v)
+    if runs and out["pose_noise_m"] == 0 and out["pose_noise_rad"] == 0:
+        raise HandsimError(
+            "heldout: with no pose noise every held-out run repeats the graded verdict; "
+            "give pose_noise_m or pose_noise_rad, or runs = 0"
+        )
+    return out
+
+
 # ---------------------------------------------------------------- scalars
 def _int(name: str, value: Any, low: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -255,6 +299,7 @@ def parse_config(
     hand = check_hand_name(data.get("hand", DEFAULT_HAND))
     sim = dict(data.get("sim", {})) if isinstance(data.get("sim", {}), dict) else data["sim"]
     sim_config(sim)
+    heldout = parse_heldout(data.get("heldout", {}))
     scale = data.get("scale", 1.0)
     if isinstance(scale, bool) or not isinstance(scale, int | float) or not scale > 0:
         raise HandsimError(f"scale must be a positive number, got {scale!r}")
@@ -307,6 +352,7 @@ def parse_config(
         quick_grasps=quick_grasps,
         quick_seeds=quick_seeds,
         sim=sim,
+        heldout=heldout,
         source=source,
     )
 

@@ -24,6 +24,7 @@ class Job:
     scale: float = 1.0
     timeout_s: float | None = None
     sim: dict[str, Any] = field(default_factory=dict)  #: SimConfig fields of the sweep
+    heldout: dict[str, Any] = field(default_factory=dict)  #: held-out grading (config)
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -53,6 +54,7 @@ def make_jobs(config: BenchConfig) -> list[Job]:
                         scale=config.scale,
                         timeout_s=config.timeout_s,
                         sim=dict(config.sim),
+                        heldout=dict(config.heldout),
                     )
                 )
     return jobs

@@ -4,6 +4,9 @@ Rates: ``force_closure_rate`` over the grasps returned; ``top1_sim_success`` and
 ``topk_sim_success`` over trials (a trial that found no grasp or failed counts as a
 failure; empty when the protocol is ``none``), each with its spread over seeds: the
 sample standard deviation of the per-seed rates (``*_seed_sd``; empty with one seed).
+``top1_heldout_success``: the top grasp's held-out hold rate (its perturbed
+re-validations on seeds no planner selects with, handsim.sim.robust), averaged over
+trials (a trial without a grasp counts 0); empty when the run has no held-out grading.
 Medians over the grasps that have the value; ``median_plan_time_s`` over trials.
 ``failures`` counts, by reason class, the trials that errored or found no grasp, grasp
 rows that errored, grasps not in force closure and grasps that failed in physics.
@@ -34,6 +37,8 @@ SUMMARY_COLUMNS = (
     "top1_sim_success_seed_sd",
     "topk_sim_success",
     "topk_sim_success_seed_sd",
+    "top1_heldout_success",
+    "top1_heldout_success_seed_sd",
     "median_epsilon_l1",
     "median_epsilon_soc",
     "median_penetration_mm",
@@ -81,10 +86,13 @@ def group_stats(rows: Sequence[dict[str, Any]], sim_on: bool) -> dict[str, Any]:
     failures: Counter[str] = Counter()
     n_no_grasp = 0
     top1_ok = topk_ok = top1_fc = 0
-    per_seed: dict[Any, list[int]] = {}  # seed -> [trials, top-1 successes, any successes]
+    heldout = 0.0
+    heldout_on = sim_on and any(_float(r.get("heldout_runs")) for r in rows)
+    # seed -> [trials, top-1 successes, any successes, top-1 held-out rates]
+    per_seed: dict[Any, list[float]] = {}
     plan_times = []
     for (_, seed), group in trials.items():
-        counts = per_seed.setdefault(seed, [0, 0, 0])
+        counts = per_seed.setdefault(seed, [0, 0, 0, 0.0])
         counts[0] += 1
         group = sorted(group, key=lambda r: int(r["rank"]))
         first = group[0]
@@ -101,10 +109,13 @@ def group_stats(rows: Sequence[dict[str, Any]], sim_on: bool) -> dict[str, Any]:
         top1_fc += bool(_bool(first.get("force_closure")))
         top1 = bool(_bool(first.get("sim_success")))
         topk = any(_bool(r.get("sim_success")) for r in group)
+        rate = _float(first.get("heldout_success_rate")) or 0.0
         top1_ok += top1
         topk_ok += topk
+        heldout += rate
         counts[1] += top1
         counts[2] += topk
+        counts[3] += rate
     for r in grasps:
         if r["status"] == "error":
             failures[reason_class(r["error"])] += 1
@@ -119,8 +130,8 @@ def group_stats(rows: Sequence[dict[str, Any]], sim_on: bool) -> dict[str, Any]:
     def med(col):
         return _median([v for v in (_float(r.get(col)) for r in grasps) if v is not None])
 
-    def seed_sd(which: int) -> float | None:
-        if not sim_on or len(per_seed) < 2:
+    def seed_sd(which: int, on: bool = sim_on) -> float | None:
+        if not on or len(per_seed) < 2:
             return None
         return float(statistics.stdev(c[which] / c[0] for c in per_seed.values()))
 
@@ -135,6 +146,8 @@ def group_stats(rows: Sequence[dict[str, Any]], sim_on: bool) -> dict[str, Any]:
         "top1_sim_success_seed_sd": seed_sd(1),
         "topk_sim_success": topk_ok / n_trials if n_trials and sim_on else None,
         "topk_sim_success_seed_sd": seed_sd(2),
+        "top1_heldout_success": heldout / n_trials if n_trials and heldout_on else None,
+        "top1_heldout_success_seed_sd": seed_sd(3, heldout_on),
         "median_epsilon_l1": med("epsilon_l1"),
         "median_epsilon_soc": med("epsilon_soc"),
         "median_penetration_mm": med("max_penetration_mm"),

@@ -50,11 +50,16 @@ COLUMNS = (
     "sim_max_rot_deg",
     "sim_max_penetration_mm",
     "sim_n_contacts",
+    "heldout_runs",  # perturbed re-validations of the top grasp (rank 0 only)
+    "heldout_success_rate",  # the fraction of them that held (handsim.sim.robust)
     "plan_time_s",  # the whole plan() call of the trial (same on each of its rows)
     "eval_time_s",  # quality.evaluate of this grasp (0 when the planner filled metrics)
     "sim_time_s",  # wall time of sim.validate of this grasp
+    "heldout_time_s",  # wall time of its held-out validations
 )
-TIMING_COLUMNS = ("plan_time_s", "eval_time_s", "sim_time_s")
+TIMING_COLUMNS = ("plan_time_s", "eval_time_s", "sim_time_s", "heldout_time_s")
+#: Columns a trials.csv written before the held-out grading lacks (still readable).
+ADDED_COLUMNS = ("heldout_runs", "heldout_success_rate", "heldout_time_s")
 KEY_COLUMNS = ("object", "planner", "seed")
 TRIALS = "trials.csv"
 
@@ -119,17 +124,21 @@ class TrialsWriter:
 
 
 def parse_rows(text: str) -> list[dict[str, str]]:
-    """Rows of a trials.csv text; the header must be :data:`COLUMNS`."""
+    """Rows of a trials.csv text; the header must be :data:`COLUMNS` (or the earlier
+    layout without :data:`ADDED_COLUMNS`, whose rows get them empty)."""
     reader = csv.reader(io.StringIO(text))
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    older = tuple(c for c in COLUMNS if c not in ADDED_COLUMNS)
+    if tuple(header) not in (COLUMNS, older):
         raise HandsimError(
             f"trials.csv header does not match this handsim version's columns "
             f"(got {len(header)} columns: {header[:4]}...); use a new --out folder"
         )
-    return [dict(zip(COLUMNS, r, strict=True)) for r in reader if len(r) == len(COLUMNS)]
+    blank = dict.fromkeys(COLUMNS, "")
+    n = len(header)
+    return [{**blank, **dict(zip(header, r, strict=True))} for r in reader if len(r) == n]
 
 
 def key_of(row: dict[str, Any]) -> tuple[str, str, int]:

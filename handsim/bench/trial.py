@@ -24,6 +24,7 @@ from handsim.hand import DEFAULT_HAND, load_hand
 from handsim.objects import catalogue, load
 from handsim.penetration import penetration
 from handsim.quality import clear_compiled_problems, evaluate
+from handsim.sim import robust
 from handsim.sim.validate import validate
 
 log = logging.getLogger(__name__)
@@ -130,6 +131,30 @@ def sim_columns(result) -> dict[str, Any]:
     }
 
 
+def heldout_columns(job: Job, hand, obj, grasp) -> dict[str, Any]:
+    """The held-out grading of a trial's top grasp: ``job.heldout["runs"]`` perturbed
+    executions (handsim.sim.robust) on the grading seeds of the trial's object and seed
+    (the same for every planner; no planner selects with them); the rate at which it
+    held and their total wall time."""
+    seeds = robust.grading_seeds(job.object, job.seed, job.heldout["runs"])
+    t0 = time.perf_counter()
+    results = robust.perturbed_verdicts(
+        hand,
+        obj,
+        grasp,
+        seeds,
+        protocol=job.protocol,
+        config=sim_config(job.sim),
+        pose_noise_m=job.heldout["pose_noise_m"],
+        pose_noise_rad=job.heldout["pose_noise_rad"],
+    )
+    return {
+        "heldout_runs": len(results),
+        "heldout_success_rate": robust.hold_rate(results),
+        "heldout_time_s": time.perf_counter() - t0,
+    }
+
+
 def planned_penetration_mm(hand, obj, grasp) -> float:
     """Deepest penetration (mm) of the planned pose in exact geometry: the grasp's own
     certificate, or measured here (handsim.penetration) for a grasp without one."""
@@ -184,6 +209,12 @@ def grasp_row(job: Job, family: str, hand, obj, grasp, rank: int, n: int, plan_t
             log.debug("validate failed: %s", traceback.format_exc())
             errors.append(error_text("validate", exc))
             row["sim_status"] = "error"
+        if rank == 0 and job.heldout.get("runs"):
+            try:
+                row.update(heldout_columns(job, hand, obj, grasp))
+            except Exception as exc:
+                log.debug("held-out validation failed: %s", traceback.format_exc())
+                errors.append(error_text("held-out validate", exc))
     if errors:
         row["status"] = "error"
         row["error"] = "; ".join(errors)

@@ -1,4 +1,5 @@
-"""``handsim simulate grasps.json [--protocol disturb|lift]``: validate grasps, print a table."""
+"""``handsim simulate grasps.json [--protocol disturb|lift] [--perturbed N]``: validate
+grasps, print a table."""
 
 from __future__ import annotations
 
@@ -29,6 +30,14 @@ def register(subparsers) -> None:
         "primitive:sphere:0.0275:0.058 = radius m, mass kg)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--perturbed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also run each grasp N times with the palm perturbed (1 mm, 1 degree std "
+        "per axis; handsim.sim.robust) and print how often it held",
+    )
     add_hand_option(parser, default=None)
     add_object_options(parser)
     parser.add_argument("--json", default=None, help="also write the results to this file")
@@ -40,9 +49,11 @@ def run(args) -> int:
     from handsim.grasp import read_grasps
     from handsim.hand import load_hand
     from handsim.objects import load
+    from handsim.sim import robust
     from handsim.sim.config import SimConfig
     from handsim.sim.validate import validate
 
+    n_perturbed = robust.check_runs(args.perturbed)
     grasps = read_grasps(args.grasps)
     config = SimConfig.preset(args.preset)
     hands = {}  # each grasp runs on --hand, or on the hand it was planned for
@@ -50,10 +61,13 @@ def run(args) -> int:
     rows = []
     header = (
         f"{'#':>3} {'object':<18} {'success':<7} {'status':<8} {'max_disp_mm':>11} "
-        f"{'max_rot_deg':>11} {'contacts':>8} {'wall_s':>7}  reason"
+        f"{'max_rot_deg':>11} {'contacts':>8} {'wall_s':>7}"
+        + (f" {'perturbed':>9}" if n_perturbed else "")
+        + "  reason"
     )
     print(header)
-    progress = bar(len(grasps), desc="simulate", unit="grasp", quiet=args.quiet)
+    runs = len(grasps) * (1 + n_perturbed)
+    progress = bar(runs, desc="simulate", unit="run", quiet=args.quiet)
     for i, grasp in enumerate(grasps):
         spec = grasp.object_spec or args.object
         if not spec:
@@ -65,16 +79,34 @@ def run(args) -> int:
             hands[name] = load_hand(name)
         r = validate(hands[name], cache[spec], grasp, args.protocol, args.seed, config)
         progress.update(1)
+        extra, held = "", []
+        # the grading seeds of this grasp (file index) and --seed: its own palm offsets
+        seeds = robust.grading_seeds(f"{spec}#{i}", args.seed, n_perturbed)
+        if seeds:
+            for seed in seeds:  # one at a time, for the progress bar
+                held += robust.perturbed_verdicts(
+                    hands[name], cache[spec], grasp, [seed], args.protocol, config
+                )
+                progress.update(1)
+            extra = f" {sum(h.success for h in held):>5}/{len(seeds):<3}"
         disp = max(r.displacement_mm.values(), default=float("nan"))
         rot = max(r.rotation_deg.values(), default=float("nan"))
         write(
             f"{i:>3} {spec[:18]:<18} {r.success!s:<7} {r.status:<8} {disp:>11.1f} "
-            f"{rot:>11.1f} {r.n_contacts:>8} {r.wall_time_s:>7.2f}  {r.reason}"
+            f"{rot:>11.1f} {r.n_contacts:>8} {r.wall_time_s:>7.2f}{extra}  {r.reason}"
         )
-        rows.append({"index": i, "object": spec, **r.to_dict()})
+        row = {"index": i, "object": spec, **r.to_dict()}
+        if seeds:
+            row["perturbed_seeds"] = list(seeds)
+            row["perturbed_success"] = [bool(h.success) for h in held]
+            row["perturbed_hold_rate"] = robust.hold_rate(held)
+        rows.append(row)
     progress.close()
     n_ok = sum(row["success"] for row in rows)
     print(f"{n_ok}/{len(rows)} grasps succeeded ({args.protocol}, {args.preset})")
+    if n_perturbed:
+        n_held = sum(sum(row["perturbed_success"]) for row in rows)
+        print(f"perturbed: {n_held}/{len(rows) * n_perturbed} runs held (palm 1 mm, 1° std)")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
