@@ -135,7 +135,6 @@ def physics_rank(
     held, failed, rest = [], [], []
     key = getattr(obj, "spec", None) or getattr(obj, "name", "")
     seeds = robust.selection_seeds(key, seed, trials)
-    perturbed = robust.perturbed_config(sim)
     for i, grasp in enumerate(closed):
         if i >= budget or sum(rate == 1.0 for rate, _ in held) >= n_grasps:
             rest.append(grasp)
@@ -145,8 +144,7 @@ def physics_rank(
         if not result.success:
             failed.append(checked)
             continue
-        runs = [result]
-        runs += [validate(hand, obj, grasp, protocol, seed=s, config=perturbed) for s in seeds]
+        runs = [result, *robust.perturbed_verdicts(hand, obj, grasp, seeds, protocol, sim)]
         held.append((robust.hold_rate(runs), checked))
     log.info(
         "physics check (%s): %d of %d simulated grasps held at the planned pose",

@@ -83,7 +83,9 @@ def test_with_trials_held_grasps_rank_by_their_perturbed_hold_rate(monkeypatch, 
     # 1 and 3 hold at the planned pose; perturbed, 3 holds twice and 1 once; 0 fails
     # at the planned pose and is never perturbed, whatever it would do
     perturbed = {(1, s1), (3, s1), (3, s2), (0, s1), (0, s2)}
-    monkeypatch.setattr(pipeline, "validate", _fake_validate({1, 3}, calls, perturbed))
+    fake = _fake_validate({1, 3}, calls, perturbed)
+    monkeypatch.setattr(pipeline, "validate", fake)  # the planned pose
+    monkeypatch.setattr("handsim.sim.validate.validate", fake)  # robust.perturbed_verdicts
     grasps = [_grasp(i, closure_report) for i in range(4)]
     ranked = pipeline.physics_rank(None, None, grasps, "disturb", 4, 4, trials=2)
     assert [int(g.object_from_palm[0, 3]) for g in ranked] == [3, 1, 0, 2]
