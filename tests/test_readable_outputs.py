@@ -13,7 +13,7 @@ import pybullet as p
 import pytest
 from PIL import Image
 
-from handsim.bench.plots import pair_label, success_within
+from handsim.bench.plots import heldout_top1, pair_label, success_within
 from handsim.bench.summary import SUMMARY_COLUMNS, write_markdown
 from handsim.bullet import look_at_view
 from handsim.sim.config import SimConfig
@@ -178,7 +178,70 @@ def test_the_plots_say_what_they_show(tmp_path):
         plt.close = real_close
     assert "0 / 1" in texts and "1" in texts
     assert any("top1_sim_success" in t and "topk_sim_success" in t for t in texts)
+    assert not any("top1_heldout_success" in t for t in texts)  # no held-out runs
     assert "success_vs_grasps_tried.png" in plots.PLOTS
+
+
+def test_held_out_rates_are_ticked_on_the_top1_bars(tmp_path):
+    """With held-out validations the top-1 bars carry a black tick at that rate (the
+    mug held at its planned pose, 1/3 of its perturbed runs), and the legend says so."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    from handsim.bench import plots
+
+    summary = [
+        {
+            "planner": "synergy",
+            "object": o,
+            "top1_sim_success": 1.0,
+            "topk_sim_success": 1.0,
+            "top1_heldout_success": h,
+        }
+        for o, h in (("ycb:025_mug", "0.3333"), ("ycb:011_banana", ""))  # as read from CSV
+    ]
+    seen = {}
+    real_close = plt.close
+
+    def grab(fig=None):
+        ax = fig.axes[0]
+        seen["legend"] = [t.get_text() for t in ax.get_legend().get_texts()]
+        seen["ticks"] = [seg for c in ax.collections for seg in c.get_segments()]
+        real_close(fig)
+
+    plt.close = grab
+    try:
+        plots.success_by_object(tmp_path / "s.png", summary, sim_on=True)
+    finally:
+        plt.close = real_close
+    assert "top1_heldout_success (tick)" in seen["legend"]
+    (segment,) = seen["ticks"]  # the banana has no held-out rate: no tick
+    assert segment[0][1] == segment[1][1] == 0.3333 and segment[0][0] < 0 < segment[1][0]
+
+
+def test_held_out_top1_counts_a_trial_without_grasp_as_zero():
+    def row(obj, seed, rank, runs, rate):
+        return {
+            "planner": "a",
+            "object": obj,
+            "seed": seed,
+            "rank": rank,
+            "heldout_runs": runs,
+            "heldout_success_rate": rate,
+        }
+
+    rows = [
+        row("o1", "0", "0", "3", "1.0"),
+        row("o1", "0", "1", "", ""),
+        row("o1", "1", "0", "3", "0.3333333333333333"),
+        row("o2", "0", "-1", "", ""),  # no grasp
+    ]
+    assert heldout_top1(rows, "a") == (1.0 + 1 / 3 + 0.0) / 3
+    off = [dict(r, heldout_runs="0", heldout_success_rate="") for r in rows]
+    assert heldout_top1(off, "a") is None
+    assert heldout_top1(rows, "nobody") is None
 
 
 def test_many_objects_wrap_onto_rows_instead_of_a_figure_metres_wide(tmp_path):

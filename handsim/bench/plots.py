@@ -58,22 +58,59 @@ def success_within(
     return rates, len(trials)
 
 
+def heldout_top1(rows: Sequence[dict[str, Any]], planner: str) -> float | None:
+    """``planner``'s mean held-out hold rate of its top grasp over its trials (a trial
+    without a grasp counts 0, as in the summary); None when no trial ran held-out
+    validations."""
+    trials: dict[tuple, float] = {}
+    ran = False
+    for r in rows:
+        if r["planner"] != planner:
+            continue
+        key = (r["object"], r["seed"])
+        trials.setdefault(key, 0.0)
+        if str(r["rank"]) == "0" and _float(r.get("heldout_runs")):
+            ran = True
+            trials[key] = _float(r.get("heldout_success_rate")) or 0.0
+    return sum(trials.values()) / len(trials) if ran else None
+
+
 #: Widest figure (inches) of the per-object bars; more objects wrap onto new rows.
 MAX_WIDTH_IN = 24.0
 
 
-def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: int) -> None:
-    """One row of grouped bars: per object, each planner's top-1 (solid) and any (pale);
-    ``slots`` objects' room, so every row's bars are as wide."""
+#: The summary column drawn as a black tick on each top-1 bar where the bench ran
+#: held-out validations (handsim.sim.robust).
+HELDOUT = "top1_heldout_success"
+
+
+def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: int) -> bool:
+    """One row of grouped bars: per object, each planner's top-1 (solid) and any (pale),
+    and a black tick at the held-out top-1 rate where the summary has one; ``slots``
+    objects' room, so every row's bars are as wide. True when a tick was drawn."""
     width = 0.8 / max(1, len(planners))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    ticked = False
     for i, planner in enumerate(planners):
         xs = [j + (i - (len(planners) - 1) / 2) * width for j in range(len(objects))]
         color = colors[i % len(colors)]
-        v1 = [(by.get((planner, o)) or {}).get(top1) or 0.0 for o in objects]
-        vk = [(by.get((planner, o)) or {}).get(anyk) or 0.0 for o in objects]
+        cells = [by.get((planner, o)) or {} for o in objects]
+        v1 = [c.get(top1) or 0.0 for c in cells]
+        vk = [c.get(anyk) or 0.0 for c in cells]
         ax.bar(xs, vk, width, color=color, alpha=0.3)
         ax.bar(xs, v1, width, color=color, label=planner)
+        held = [(x, _float(c.get(HELDOUT))) for x, c in zip(xs, cells, strict=True)]
+        held = [(x, h) for x, h in held if h is not None]
+        if held and top1 == "top1_sim_success":
+            ax.hlines(
+                [h for _, h in held],
+                [x - 0.45 * width for x, _ in held],
+                [x + 0.45 * width for x, _ in held],
+                colors="black",
+                linewidth=2,
+                label=None if ticked else f"{HELDOUT} (tick)",
+            )
+            ticked = True
         for x, a, b in zip(xs, v1, vk, strict=True):
             ax.text(
                 x,
@@ -90,11 +127,13 @@ def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: in
     ax.set_xlim(-0.6, max(slots, len(objects), 1) - 0.4)
     ax.set_ylim(0, 1.3)
     ax.set_ylabel(f"{top1} (solid), {anyk} (pale)", fontsize=8)
+    return ticked
 
 
 def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: bool) -> None:
     """Grouped bars per object and planner: ``top1_sim_success`` (solid) and
-    ``topk_sim_success`` (pale, behind), labelled "top-1 / any" where they differ;
+    ``topk_sim_success`` (pale, behind), labelled "top-1 / any" where they differ, with
+    a black tick at ``top1_heldout_success`` where the bench ran held-out validations;
     ``top1_force_closure_rate`` and ``force_closure_rate`` without physics."""
     plt = _pyplot()
     rows = [r for r in summary if r["object"] != "ALL"]
@@ -176,7 +215,8 @@ def success_vs_grasps_tried(
 ) -> None:
     """Per planner, the share of trials in which one of the first k grasps (k = 1, 2, …
     up to the grasps asked) held in physics (was force closure without physics); a
-    trial without grasps counts as a failure."""
+    trial without grasps counts as a failure. Where the bench ran held-out validations,
+    a hollow diamond at k = 1 marks the top grasp's held-out rate."""
     plt = _pyplot()
     column = "sim_success" if sim_on else "force_closure"
     k_max = max([int(r["rank"]) + 1 for r in rows] + [1])
@@ -186,7 +226,13 @@ def success_vs_grasps_tried(
         rates, n = success_within(rows, planner, column, ks)
         if not n:
             continue
-        (line,) = ax.plot(ks, rates, marker="o", label=f"{planner} (n={n} trials)")
+        held = heldout_top1(rows, planner) if sim_on else None
+        label = f"{planner} (n={n} trials)"
+        if held is not None:
+            label = f"{planner} (n={n} trials; held-out top-1 {held:.2g})"
+        (line,) = ax.plot(ks, rates, marker="o", label=label)
+        if held is not None:
+            ax.plot([1], [held], marker="D", fillstyle="none", color=line.get_color())
         for k in (1, 3, 5):
             if k <= k_max:
                 ax.annotate(
@@ -204,7 +250,10 @@ def success_vs_grasps_tried(
     what = "held in physics" if sim_on else "force closure"
     ax.set_ylabel(f"share of trials: one of the first k {what}", fontsize=8)
     first = "top1_sim_success" if sim_on else "top1_force_closure_rate"
-    ax.set_title(f"Success against grasps tried (k = 1 is {first})", fontsize=10)
+    title = f"Success against grasps tried (k = 1 is {first})"
+    if sim_on and any(heldout_top1(rows, p) is not None for p in planners):
+        title += f"\n(hollow diamond at k = 1: {HELDOUT})"
+    ax.set_title(title, fontsize=10)
     if ax.lines:
         ax.legend(fontsize=8)
     fig.tight_layout()
