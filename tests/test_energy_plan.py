@@ -49,7 +49,11 @@ def outward_normal_cone_holds(points, outward, radius, half_height, sections, to
     rho = np.linalg.norm(points[:, :2], axis=1)
     on_side = rho > radius * np.cos(np.pi / sections) - tol
     on_cap = np.abs(np.abs(points[:, 2]) - half_height) < tol
-    radial = np.c_[points[:, :2] / rho[:, None], np.zeros(len(points))]
+    # a point on the axis (a cap's centre) has no radial direction and is not on the side
+    xy = np.divide(
+        points[:, :2], rho[:, None], out=np.zeros_like(points[:, :2]), where=rho[:, None] > 0
+    )
+    radial = np.c_[xy, np.zeros(len(points))]
     axial = np.c_[np.zeros((len(points), 2)), np.sign(points[:, 2])]
     for n, r, a, side, cap in zip(outward, radial, axial, on_side, on_cap, strict=True):
         if side and cap:  # rim: n = α·radial + β·axial with α, β >= 0
