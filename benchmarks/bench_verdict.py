@@ -5,15 +5,14 @@
         [--csv out.csv]
 
 Every grasp of the shared set (benchmarks/catalogue_grasps.py: the synergy planner's
-grasps of every catalogue object, planned when the file is missing) is validated
-with ``disturb`` under two settings: ``--reference`` (default the ``reference``
-preset: the strict protocol as it was, 100 solver iterations, every push simulated in
-full) and ``--fast`` (default the ``strict`` preset, handsim's default, with
-``--set`` changes on top). Prints the median CPU time per grasp of each (each worker
-process times its own validate calls with ``time.process_time``), the agreement of
-the verdicts (``success``) over all grasps, the confusion counts and every grasp on
-which they disagree. Issue 17's targets: median ≤ 0.3 s CPU per grasp, agreement
-≥ 98 % on ≥ 200 grasps.
+grasps of every catalogue object, planned when the file is missing) is validated with
+``disturb`` under two settings: ``--reference`` (default the ``reference`` preset: the
+strict protocol with every push simulated in full) and ``--fast`` (default the
+``strict`` preset, handsim's default, with ``--set`` changes on top). Prints the
+median CPU time per grasp of each (each worker process times its own validate calls
+with ``time.process_time``), the agreement of the verdicts (``success``) over all
+grasps, the confusion counts and every grasp on which they disagree. Issue 17's
+targets: median ≤ 0.3 s CPU per grasp, agreement ≥ 98 % on ≥ 200 grasps.
 
 The reference verdicts cost minutes; they are kept in
 ``benchmarks/results/speed/verdicts-<digest>.csv`` (digest of the grasps file and the

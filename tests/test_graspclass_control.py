@@ -62,12 +62,9 @@ def test_the_power_sphere_posture_holds_the_sphere_under_the_lenient_protocol(ha
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: under the strict protocol the sphere turns 15.2 deg under +z "
-    "(limit 15 deg, 2.8 mm); docs/graspclass.md",
-)
 def test_the_power_sphere_posture_holds_the_sphere_under_the_strict_protocol(hand, postures):
+    """At the earlier 100 solver iterations the sphere turned 15.2 deg under +z (limit
+    15 deg); at the default 400 it holds (docs/graspclass.md)."""
     _, result = ctl.execute(hand, ctl.PRIMITIVES["sphere"], postures[11])
     assert result.status == "ok", result.reason
     assert result.success, result.reason

@@ -118,6 +118,20 @@ def test_a_build_of_some_types_never_replaces_the_shipped_set(capsys):
     assert references.DEFAULT_PATH.stat().st_mtime == before
 
 
+def test_a_bad_sim_setting_stops_the_build_before_it_starts(tmp_path, capsys):
+    from handsim.cli import main
+
+    out = tmp_path / "r.jsonl"
+    args = ["dataset", "references", "--types", "27", "--out", str(out)]
+    assert main([*args, "--sim", "solver_iteration=100"]) == 2
+    assert "solver_iteration" in capsys.readouterr().err
+    assert main([*args, "--sim", "solver_iterations=0"]) == 2
+    assert "solver_iterations must be a positive integer" in capsys.readouterr().err
+    assert not out.exists() and not out.with_name(out.name + ".partial.jsonl").exists()
+    key = references.build_key(sim=references.SHIPPED_SIM)["sim"]
+    assert key["solver_iterations"] == 100 != references.build_key()["sim"]["solver_iterations"]
+
+
 def test_shipped_references_are_labelled_judged_and_consistent():
     records = read_jsonl(references.DEFAULT_PATH)
     assert len(records) == len(references.pairs(references.parse_types("all"))) * len(
@@ -136,7 +150,8 @@ def test_shipped_references_are_labelled_judged_and_consistent():
 
 @pytest.mark.slow
 def test_the_shipped_pair_rebuilds_bit_for_bit():
-    """One (type, object) pair of the shipped set, rebuilt: the same JSON lines."""
+    """One (type, object) pair of the shipped set, rebuilt with the simulator settings
+    it was built with (references.SHIPPED_SIM): the same JSON lines."""
     shipped = [
         json.dumps(r.to_json())
         for r in read_jsonl(references.DEFAULT_PATH)
@@ -144,7 +159,7 @@ def test_the_shipped_pair_rebuilds_bit_for_bit():
     ]
     rebuilt = [
         json.dumps(AnnotatedGrasp.from_json(r).to_json())
-        for r in references.pair_records(27, "056_tennis_ball")
+        for r in references.pair_records(27, "056_tennis_ball", sim=references.SHIPPED_SIM)
     ]
     assert rebuilt == shipped
     assert any(json.loads(line)["source"]["held"] for line in rebuilt)

@@ -186,10 +186,12 @@ def test_power_grasp_of_the_catalogue_tennis_ball_passes_disturb_and_lift(hand):
     # the same pose with the hand open drops it
     open_hand = validate(hand, ball, dataclasses.replace(g, q=hand.pose("open")))
     assert not open_hand.success
-    # strict: the posture is hand-written, not at the ball; closing onto it turns the
-    # ball by more than 15° from where it was planned, which the strict verdict counts
+    # strict: the motion counts from the planned pose, so what closing the hand-written
+    # posture does to the ball counts too; at the default 400 solver iterations it stays
+    # within the limits (at the earlier 100 the ball turned past 15°: docs/simulation.md)
     strict = validate(hand, ball, g, protocol="disturb")
-    assert not strict.success and min(strict.rotation_deg.values()) > 15.0
+    assert strict.success, strict.reason
+    assert max(strict.rotation_deg.values()) < 15.0
     # and with the lenient 0.3 rad squeeze the fingers sink deeper than 5 mm into it
     # while lifting, which fails the strict run-penetration bound
     deep = SimConfig().replace(grip="squeeze", squeeze_rad=0.3)

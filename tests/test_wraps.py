@@ -24,13 +24,13 @@ CASES = {label: (spec, axis, normal) for label, spec, axis, normal in wrap.REFER
 CYLINDERS = [label for label in CASES if label.startswith("cylinder")]
 
 #: hand15a wraps that do not hold under `disturb` with the strict protocol (the default),
-#: measured: worst displacement (mm) / rotation (deg) over the six pushes (limits 50 mm,
-#: 15 deg); bench_wraps.py's table has the lenient verdicts beside them.
+#: measured: worst displacement (mm) / rotation (deg) over the pushes run (limits 50 mm,
+#: 15 deg); bench_wraps.py's table has the lenient verdicts beside them. At the earlier
+#: 100 solver iterations the 75 mm cylinder (13.0 mm, 15.1 deg) and the mustard bottle
+#: (11.8 mm, 15.7 deg) slipped too; at the default 400 they hold.
 DOES_NOT_HOLD = {
-    "cylinder 75 mm": "slips: 13.0 mm, 15.1 deg",
-    "cylinder 80 mm": "slips: 17.1 mm, 17.5 deg",
-    "sugar box": "slips: 62.2 mm, 16.7 deg",
-    "mustard bottle": "slips: 11.8 mm, 15.7 deg",
+    "cylinder 80 mm": "slips: 14.2 mm, 15.7 deg",
+    "sugar box": "slips: 16.2 mm, 15.1 deg",
 }
 #: Cylinders where hand15a's wrap is not the closer one (measured openings hand15 / hand15a).
 NOT_CLOSER = {

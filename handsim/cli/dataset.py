@@ -82,6 +82,14 @@ def register(subparsers) -> None:
     r.add_argument(
         "--out", default=None, help="output .jsonl (default: the shipped set; needs all types)"
     )
+    r.add_argument(
+        "--sim",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a SimConfig field of every verdict (repeatable); the shipped set was built "
+        "with solver_iterations=100",
+    )
     add_quiet(r)
     r.set_defaults(func=run_references)
     from handsim.cli.motion import register_trajectories
@@ -196,8 +204,10 @@ def run_references(args: argparse.Namespace) -> int:
         raise HandsimError(
             "--types other than 'all' needs --out: the shipped reference set holds every type"
         )
+    sim = parse_assignments(args.sim, "--sim")
+    references.sim_config(sim)  # an unknown field or a bad value stops here
     out = Path(args.out) if args.out else references.DEFAULT_PATH
-    journal = Journal(out.with_name(out.name + ".partial.jsonl"), references.build_key())
+    journal = Journal(out.with_name(out.name + ".partial.jsonl"), references.build_key(sim=sim))
     done = {(int(g), o): rows for (g, o), rows in journal.read().items()}
     todo = [k for k in references.pairs(types) if k not in done]
     if done:
@@ -210,6 +220,7 @@ def run_references(args: argparse.Namespace) -> int:
         lambda n, total: progress.update(n - progress.n),
         done,
         lambda g, o, rows: journal.add((g, o), rows),
+        sim,
     )
     progress.close()
     records = [dataset.AnnotatedGrasp.from_json(r) for r in rows]

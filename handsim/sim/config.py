@@ -47,8 +47,11 @@ class SimConfig:
     Engine
     ------
     dt : time step (s), 1/240 (PyBullet's default, the rate its contact ERP is tuned for).
-    solver_iterations : constraint solver iterations per step (≥ 100 for stiff
-        multi-finger contact; PyBullet's default 50 lets pads sink and jitter).
+    solver_iterations : constraint solver iterations per step, 400. The verdict depends
+        on iterations per simulated second, not on the step, and at 100 it had not
+        converged: 43 of the 230 shared grasps held, 94 at 400 and 103 at 800, every
+        change from fail to hold (benchmarks/bench_convergence.py, docs/simulation.md).
+        400 agrees with 800 on 96 % of the verdicts at half its cost.
     mu : tangential (lateral) friction of hand-object and table-object contacts; None
         (default) uses the grasp's own ``Grasp.mu``, the μ it was planned and scored
         with; a number overrides it (for studies of friction).
@@ -145,7 +148,7 @@ class SimConfig:
     """
 
     dt: float = 1.0 / 240.0
-    solver_iterations: int = 100
+    solver_iterations: int = 400
     mu: float | None = None
     spinning_friction: float = 0.002
     rolling_friction: float = 0.0
@@ -298,6 +301,6 @@ PRESETS: dict[str, dict] = {
         "max_run_penetration_mm": float("inf"),
     },
     "dexgraspbench": {"mu": 0.6, "torsional_friction": 0.02, "disturb_time": 2.0},
-    # the strict verdict as it was before issue 17: every push simulated in full
-    "reference": {"early_exit": False, "solver_iterations": 100},
+    # the strict verdict without the early exit: every push simulated in full
+    "reference": {"early_exit": False},
 }

@@ -20,16 +20,19 @@ default :class:`handsim.sim.config.SimConfig`); each record carries both in its
 run on the consistent set with and without the physics filter.
 
 ``handsim dataset references`` builds the shipped file
-(``planners/data/energy_type_references.jsonl``); the same versions rebuild it bit for bit.
+(``planners/data/energy_type_references.jsonl``); the same versions rebuild it bit for bit
+with the simulator settings it was built with (:data:`SHIPPED_SIM`:
+``handsim dataset references --sim solver_iterations=100``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from handsim.errors import HandsimError
@@ -65,17 +68,27 @@ VARIANTS: tuple[tuple[float, float, float], ...] = (
 #: The shipped reference set.
 DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "energy_type_references.jsonl"
 
+#: The SimConfig fields, where they differ from today's defaults, that the shipped set
+#: was judged with: 100 solver iterations, the default until the convergence study
+#: (docs/simulation.md, "Convergence of the engine"; today's default is 400).
+SHIPPED_SIM: Mapping[str, Any] = MappingProxyType({"solver_iterations": 100})
+
 #: Modules a worker imports once (the fork server's preload).
 PRELOAD = ("planners.energy.references",)
 
 
-def build_key(hand_name: str = "hand15") -> dict[str, Any]:
+def sim_config(sim: Mapping[str, Any] | None = None) -> SimConfig:
+    """The default SimConfig with the fields of ``sim`` changed (names checked)."""
+    return SimConfig().replace(**dict(sim or {}))
+
+
+def build_key(hand_name: str = "hand15", sim: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """What a journalled build's rows depend on besides the code: the placements, the
     hand and the simulator settings (a resumed build with others starts afresh)."""
     return {
         "variants": [list(v) for v in VARIANTS],
         "hand": hand_name,
-        "sim": json.loads(json.dumps(SimConfig().to_dict(), default=str)),
+        "sim": json.loads(json.dumps(sim_config(sim).to_dict(), default=str)),
     }
 
 
@@ -90,8 +103,15 @@ def parse_types(text: str | Iterable[int] | None) -> tuple[int, ...]:
     return out
 
 
-def candidate(hand, grasp_id: int, object_name: str, variant: Sequence[float]) -> AnnotatedGrasp:
-    """One rule grasp of ``object_name`` at ``variant``, certified and judged."""
+def candidate(
+    hand,
+    grasp_id: int,
+    object_name: str,
+    variant: Sequence[float],
+    config: SimConfig | None = None,
+) -> AnnotatedGrasp:
+    """One rule grasp of ``object_name`` at ``variant``, certified and judged (with
+    ``config``, default the default SimConfig)."""
     spec = f"ycb:{object_name}"
     rule = close_rule(hand, grasp_id, object_name, offset=variant)
     obj = load(spec)
@@ -120,17 +140,23 @@ def candidate(hand, grasp_id: int, object_name: str, variant: Sequence[float]) -
         if depth > MAX_PENETRATION:
             verdict, held = f"penetrates {depth * 1e3:.2f} mm in exact geometry", False
         else:
-            result = validate(hand, obj, grasp, protocol="disturb", seed=0)
+            result = validate(hand, obj, grasp, protocol="disturb", seed=0, config=config)
             held, verdict = bool(result.success), result.reason or "held"
     source |= {"force_closure": fc, "epsilon_l1": round(eps, 6), "held": held}
     source["verdict"] = verdict
     return replace(record_from_grasp(grasp, spec, source), grasp_type=grasp_id)
 
 
-def pair_records(grasp_id: int, object_name: str, hand_name: str = "hand15") -> list[dict]:
-    """The JSON records of every :data:`VARIANTS` placement of one (type, object)."""
-    hand = load_hand(hand_name)
-    return [candidate(hand, grasp_id, object_name, v).to_json() for v in VARIANTS]
+def pair_records(
+    grasp_id: int,
+    object_name: str,
+    hand_name: str = "hand15",
+    sim: Mapping[str, Any] | None = None,
+) -> list[dict]:
+    """The JSON records of every :data:`VARIANTS` placement of one (type, object),
+    judged with the default SimConfig changed by ``sim``."""
+    hand, config = load_hand(hand_name), sim_config(sim)
+    return [candidate(hand, grasp_id, object_name, v, config).to_json() for v in VARIANTS]
 
 
 def pairs(types: Sequence[int]) -> list[tuple[int, str]]:
@@ -143,11 +169,15 @@ def build(
     progress: Callable[[int, int], None] | None = None,
     done: dict[tuple[int, str], list[dict]] | None = None,
     on_pair: Callable[[int, str, list[dict]], None] | None = None,
+    sim: Mapping[str, Any] | None = None,
 ) -> list[dict]:
     """The records of every (type, object) pair of ``types``, in type then
     :data:`GRASP_OBJECTS` order whatever the number of workers; ``done`` holds pairs
-    already built (not run again), ``on_pair`` is called as each new pair finishes."""
-    tasks = {key: key for key in pairs(types)}
+    already built (not run again), ``on_pair`` is called as each new pair finishes;
+    ``sim`` changes SimConfig fields of every verdict."""
+    sim = dict(sim or {})
+    sim_config(sim)  # names and values checked before any worker starts
+    tasks = {key: (*key, "hand15", sim) for key in pairs(types)}
     done = done or {}
     n_todo, n_new = sum(k not in done for k in tasks), 0
 
