@@ -137,13 +137,24 @@ def test_success_within_the_first_k_grasps():
     assert success_within(rows, "nobody", "sim_success", [1]) == ([], 0)
 
 
-def test_the_plots_say_what_they_show(tmp_path):
-    """success_by_object labels each bar pair "top-1 / any" (the issue's soup can: top-1
-    0, any 1), and the new plot exists; read back from the PNG's text layer is not
-    possible, so the labels are checked on the figure matplotlib drew."""
+def drawn_figures(monkeypatch, draw) -> list:
+    """The figures ``draw()`` closes, kept open to be read (the caller closes them): a
+    PNG's text layer cannot be read back, so labels are checked on the figure drawn."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    draw()
+    monkeypatch.undo()
+    return figures
+
+
+def test_the_plots_say_what_they_show(tmp_path, monkeypatch):
+    """success_by_object labels each bar pair "top-1 / any" (the issue's soup can: top-1
+    0, any 1), and the new plot exists."""
     import matplotlib.pyplot as plt
 
     from handsim.bench import plots
@@ -162,32 +173,22 @@ def test_the_plots_say_what_they_show(tmp_path):
             "topk_sim_success": 1.0,
         },
     ]
-    texts = []
-    real_close = plt.close
-
-    def grab(fig=None):
-        if fig is not None and hasattr(fig, "axes"):
-            texts.extend(t.get_text() for ax in fig.axes for t in ax.texts)
-            texts.extend(ax.get_ylabel() for ax in fig.axes)
-        real_close(fig)
-
-    plt.close = grab
-    try:
-        plots.success_by_object(tmp_path / "s.png", summary, sim_on=True)
-    finally:
-        plt.close = real_close
+    (fig,) = drawn_figures(
+        monkeypatch, lambda: plots.success_by_object(tmp_path / "s.png", summary, sim_on=True)
+    )
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    texts += [ax.get_ylabel() for ax in fig.axes]
+    texts += [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    plt.close(fig)
     assert "0 / 1" in texts and "1" in texts
     assert any("top1_sim_success" in t and "topk_sim_success" in t for t in texts)
     assert not any("top1_heldout_success" in t for t in texts)  # no held-out runs
     assert "success_vs_grasps_tried.png" in plots.PLOTS
 
 
-def test_held_out_rates_are_ticked_on_the_top1_bars(tmp_path):
+def test_held_out_rates_are_ticked_on_the_top1_bars(tmp_path, monkeypatch):
     """With held-out validations the top-1 bars carry a black tick at that rate (the
     mug held at its planned pose, 1/3 of its perturbed runs), and the legend says so."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
     from handsim.bench import plots
@@ -202,22 +203,15 @@ def test_held_out_rates_are_ticked_on_the_top1_bars(tmp_path):
         }
         for o, h in (("ycb:025_mug", "0.3333"), ("ycb:011_banana", ""))  # as read from CSV
     ]
-    seen = {}
-    real_close = plt.close
-
-    def grab(fig=None):
-        ax = fig.axes[0]
-        seen["legend"] = [t.get_text() for t in ax.get_legend().get_texts()]
-        seen["ticks"] = [seg for c in ax.collections for seg in c.get_segments()]
-        real_close(fig)
-
-    plt.close = grab
-    try:
-        plots.success_by_object(tmp_path / "s.png", summary, sim_on=True)
-    finally:
-        plt.close = real_close
-    assert "top1_heldout_success (tick)" in seen["legend"]
-    (segment,) = seen["ticks"]  # the banana has no held-out rate: no tick
+    (fig,) = drawn_figures(
+        monkeypatch, lambda: plots.success_by_object(tmp_path / "s.png", summary, sim_on=True)
+    )
+    ax = fig.axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    ticks = [seg for c in ax.collections for seg in c.get_segments()]
+    plt.close(fig)
+    assert "top1_heldout_success (tick)" in legend
+    (segment,) = ticks  # the banana has no held-out rate: no tick
     assert segment[0][1] == segment[1][1] == 0.3333 and segment[0][0] < 0 < segment[1][0]
 
 
