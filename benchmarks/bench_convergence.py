@@ -1,7 +1,7 @@
 """Has the physics verdict converged? Planned-pose verdicts over a grid of engine settings.
 
     python benchmarks/bench_convergence.py [--grasps FILE] [--workers 2]
-        [--settings 240:50 240:100 ... 240:800] [--limit N]
+        [--settings 240:50 240:100 ... 240:1600] [--limit N]
         [--out benchmarks/results/convergence]
 
 Every grasp of the shared set (benchmarks/catalogue_grasps.py: 230 synergy grasps of
@@ -42,7 +42,7 @@ from handsim.sim.config import SimConfig  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "convergence"
 FIELDS = ("setting", "index", "object", "success", "reason", "cpu_s")
-#: Ordered by solver iterations per simulated second (12k … 192k), the finest last.
+#: Ordered by solver iterations per simulated second (12k … 384k), the finest last.
 DEFAULT_SETTINGS = (
     "240:50",
     "240:100",
@@ -52,6 +52,7 @@ DEFAULT_SETTINGS = (
     "480:200",
     "960:100",
     "240:800",
+    "240:1600",
 )
 
 

@@ -49,9 +49,10 @@ class SimConfig:
     dt : time step (s), 1/240 (PyBullet's default, the rate its contact ERP is tuned for).
     solver_iterations : constraint solver iterations per step, 400. The verdict depends
         on iterations per simulated second, not on the step, and at 100 it had not
-        converged: 43 of the 230 shared grasps held, 94 at 400 and 103 at 800, every
-        change from fail to hold (benchmarks/bench_convergence.py, docs/simulation.md).
-        400 agrees with 800 on 96 % of the verdicts at half its cost.
+        converged: 43 of the 230 shared grasps held, 94 at 400, 103 at 800 and 105 at
+        1600, every change from fail to hold (benchmarks/bench_convergence.py,
+        docs/simulation.md). 800 is converged (99.1 % agreement with 1600); 400 costs
+        half as much and differs from 1600 on 11 of the 230, each a fail that holds at 1600.
     mu : tangential (lateral) friction of hand-object and table-object contacts; None
         (default) uses the grasp's own ``Grasp.mu``, the μ it was planned and scored
         with; a number overrides it (for studies of friction).
