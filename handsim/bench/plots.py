@@ -84,10 +84,10 @@ MAX_WIDTH_IN = 24.0
 HELDOUT = "top1_heldout_success"
 
 
-def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: int) -> bool:
+def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: int) -> None:
     """One row of grouped bars: per object, each planner's top-1 (solid) and any (pale),
     and a black tick at the held-out top-1 rate where the summary has one; ``slots``
-    objects' room, so every row's bars are as wide. True when a tick was drawn."""
+    objects' room, so every row's bars are as wide."""
     width = 0.8 / max(1, len(planners))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     ticked = False
@@ -127,7 +127,6 @@ def _object_bars(ax, plt, objects, planners, by, top1: str, anyk: str, slots: in
     ax.set_xlim(-0.6, max(slots, len(objects), 1) - 0.4)
     ax.set_ylim(0, 1.3)
     ax.set_ylabel(f"{top1} (solid), {anyk} (pale)", fontsize=8)
-    return ticked
 
 
 def success_by_object(path: Path, summary: Sequence[dict[str, Any]], sim_on: bool) -> None:
@@ -222,11 +221,12 @@ def success_vs_grasps_tried(
     k_max = max([int(r["rank"]) + 1 for r in rows] + [1])
     ks = list(range(1, k_max + 1))
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    heldout = {p: heldout_top1(rows, p) if sim_on else None for p in planners}
     for planner in planners:
         rates, n = success_within(rows, planner, column, ks)
         if not n:
             continue
-        held = heldout_top1(rows, planner) if sim_on else None
+        held = heldout[planner]
         label = f"{planner} (n={n} trials)"
         if held is not None:
             label = f"{planner} (n={n} trials; held-out top-1 {held:.2g})"
@@ -251,7 +251,7 @@ def success_vs_grasps_tried(
     ax.set_ylabel(f"share of trials: one of the first k {what}", fontsize=8)
     first = "top1_sim_success" if sim_on else "top1_force_closure_rate"
     title = f"Success against grasps tried (k = 1 is {first})"
-    if sim_on and any(heldout_top1(rows, p) is not None for p in planners):
+    if any(h is not None for h in heldout.values()):
         title += f"\n(hollow diamond at k = 1: {HELDOUT})"
     ax.set_title(title, fontsize=10)
     if ax.lines:

@@ -205,8 +205,8 @@ def run_references(args: argparse.Namespace) -> int:
             "--types other than 'all' needs --out: the shipped reference set holds every type"
         )
     sim = parse_assignments(args.sim, "--sim")
-    references.sim_config(sim)  # an unknown field or a bad value stops here
     out = Path(args.out) if args.out else references.DEFAULT_PATH
+    # build_key checks the --sim fields: a bad one stops here, before the journal
     journal = Journal(out.with_name(out.name + ".partial.jsonl"), references.build_key(sim=sim))
     done = {(int(g), o): rows for (g, o), rows in journal.read().items()}
     todo = [k for k in references.pairs(types) if k not in done]
