@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import select
+import threading
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
@@ -44,10 +46,58 @@ def mp_context(preload: Sequence[str] = ()):
     return mp.get_context("spawn")
 
 
+def _wait_for_exit(pid: int, poll_s: float) -> None:
+    """Return when process ``pid`` has ended (a pidfd where Linux has one, else polling)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return
+    except (AttributeError, OSError):  # no pidfd here: poll
+        while True:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                return
+            except PermissionError:
+                pass
+            threading.Event().wait(poll_s)
+    try:
+        select.select([fd], [], [])
+    finally:
+        os.close(fd)
+
+
+def exit_with(owner: int, poll_s: float = 1.0) -> threading.Thread:
+    """Make this worker process exit as soon as process ``owner`` (the one that
+    started the pool) ends, whatever it was doing.
+
+    A pool owner killed with SIGKILL (or any death that skips its cleanup) leaves its
+    workers behind: they still hold each other's ends of the task queue, so they run
+    what was queued and then wait on it for ever (and the fork server with them). A
+    daemon thread of each worker waits on the owner and ends the worker."""
+
+    def watch() -> None:
+        _wait_for_exit(owner, poll_s)
+        os._exit(1)
+
+    thread = threading.Thread(target=watch, name="exit-with-owner", daemon=True)
+    thread.start()
+    return thread
+
+
+def _init_worker(owner: int) -> None:
+    quiet_worker()
+    exit_with(owner)
+
+
 def process_pool(workers: int, preload: Sequence[str] = ()) -> ProcessPoolExecutor:
-    """A ProcessPoolExecutor of ``workers`` quiet workers from :func:`mp_context`."""
+    """A ProcessPoolExecutor of ``workers`` quiet workers from :func:`mp_context`, each
+    ending when this process ends (:func:`exit_with`)."""
     return ProcessPoolExecutor(
-        max_workers=workers, mp_context=mp_context(preload), initializer=quiet_worker
+        max_workers=workers,
+        mp_context=mp_context(preload),
+        initializer=_init_worker,
+        initargs=(os.getpid(),),
     )
 
 

@@ -73,10 +73,12 @@ def death_message(exitcode: int | None) -> str:
     return f"worker process died: exited with status {exitcode} during the trial"
 
 
-def _worker_main(conn) -> None:
-    """Worker loop: receive a Job, send back its result; exit on None or a closed pipe."""
+def _worker_main(conn, owner: int) -> None:
+    """Worker loop: receive a Job, send back its result; exit on None, a closed pipe
+    or the end of the process ``owner`` that runs the pool (mid-trial too)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     quiet_worker()
+    pool.exit_with(owner)
     from handsim.bench.trial import run_trial
 
     while True:
@@ -121,7 +123,7 @@ class _Slot:
 
     def start(self) -> None:
         parent, child = self.ctx.Pipe(duplex=True)
-        proc = self.ctx.Process(target=_worker_main, args=(child,), daemon=True)
+        proc = self.ctx.Process(target=_worker_main, args=(child, os.getpid()), daemon=True)
         with _child_env(CHILD_ENV):
             proc.start()
         child.close()
