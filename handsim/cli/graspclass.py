@@ -70,6 +70,19 @@ def register(subparsers) -> None:
     c.add_argument("--objects", default="all", help="primitives | catalogue | all")
     c.add_argument("--fraction", type=float, default=0.5, help="share of the motion seen")
     c.add_argument("--protocol", default="disturb", help="disturb | lift")
+    c.add_argument(
+        "--placement",
+        choices=("search", "rule"),
+        default="search",
+        help="search (default: the force-closure placement of largest epsilon on a grid) "
+        "or rule (one fixed placement per object, the earlier execution)",
+    )
+    c.add_argument(
+        "--heldout",
+        type=int,
+        default=3,
+        help="executions with the palm perturbed per grasp (1 mm, 1 deg std; 0: none)",
+    )
     add_sim_options(c)
     c.add_argument("--iterations", type=int, default=2000, help="CNN training iterations")
     c.add_argument("--seed", type=int, default=0)
@@ -134,6 +147,8 @@ def run_control(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=lambda msg: print(msg, file=sys.stderr),
         preset=args.preset,
+        method=args.placement,
+        heldout=args.heldout,
     )
     for row in summary:
         print(f"{row['objects']}: {row['held']}/{row['trials']} held ({row['held_pct']} %)")

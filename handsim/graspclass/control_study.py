@@ -30,10 +30,15 @@ from handsim.graspclass.report import markdown_table, write_csv, write_manifest
 from handsim.graspclass.synergies import extract
 from handsim.hand import Hand, load_hand
 from handsim.motion.trials import Trial
+from handsim.objects import load
+from handsim.sim import robust
+from handsim.sim.config import SimConfig
 
 log = logging.getLogger(__name__)
 
 GROUP = "group 1"
+#: Held-out executions per (posture, object), the palm perturbed (as the bench's).
+HELDOUT_RUNS = 3
 
 
 @dataclass(frozen=True)
@@ -80,10 +85,19 @@ def run_trials(
     hand: Hand | None = None,
     progress: Callable[[str], None] | None = None,
     preset: str = "strict",
+    method: str = "search",
+    heldout: int = HELDOUT_RUNS,
 ) -> list[dict]:
-    """One row per (trial, object): prediction, confidence and the sim verdict."""
+    """One row per (trial, object): prediction, confidence, the sim verdict of the
+    posture placed by ``method`` (:func:`handsim.graspclass.control.execute`) and the
+    rate at which it holds in ``heldout`` executions with the palm perturbed
+    (:func:`handsim.sim.robust.perturbed_verdicts` on the grading seeds of the object:
+    1 mm and 1° std per axis; NaN when the planned pose was not simulated)."""
     if objects not in ctl.OBJECT_SETS:
         raise ValueError(f"objects must be one of {ctl.OBJECT_SETS}, got {objects!r}")
+    if method not in ctl.METHODS:
+        raise ValueError(f"method must be one of {ctl.METHODS}, got {method!r}")
+    heldout = robust.check_runs(heldout)
     hand = hand or load_hand("hand15")
     say = progress or log.info
     pred = predict_trials(controller.classifier, trials, fraction)
@@ -95,11 +109,18 @@ def run_trials(
             if key not in cache:
                 t0 = time.perf_counter()
                 posture = controller.postures[int(g)]
-                _, cache[key] = ctl.execute(hand, spec, posture, protocol, preset=preset)
-                r = cache[key]
-                say(f"type {g} posture on {name}: {'held' if r.success else 'failed'} "
-                    f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
-            r = cache[key]
+                grasp, r = ctl.execute(hand, spec, posture, protocol, preset=preset, method=method)
+                rate = float("nan")
+                if heldout and r.status == "ok":
+                    runs = robust.perturbed_verdicts(
+                        hand, load(spec), grasp, robust.grading_seeds(spec, 0, heldout),
+                        protocol, SimConfig.preset(preset),
+                    )  # fmt: skip
+                    rate = robust.hold_rate(runs)
+                cache[key] = grasp, r, rate
+                say(f"type {g} posture on {name}: {'held' if r.success else 'failed'}, "
+                    f"held out {rate:.2f} ({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+            grasp, r, rate = cache[key]
             rows.append(
                 {
                     "subject": t.subject,
@@ -120,6 +141,15 @@ def run_trials(
                     ),
                     "max_rotation_deg": round(max(r.rotation_deg.values(), default=np.nan), 2),
                     "n_contacts": r.n_contacts,
+                    "heldout_success_rate": round(rate, 4),
+                    "planned_contacts": 0 if grasp.contacts is None else len(grasp.contacts.links),
+                    "force_closure": None if grasp.metrics is None else grasp.metrics.force_closure,
+                    "epsilon_l1": None
+                    if grasp.metrics is None
+                    else round(grasp.metrics.epsilon_l1, 4),
+                    "penetration_mm": None
+                    if grasp.penetration is None
+                    else round(1000 * grasp.penetration, 3),
                 }
             )
     return rows
@@ -137,8 +167,10 @@ def summarise(rows: Sequence[dict]) -> list[dict]:
         if sel:
             held = sum(r["held"] for r in sel)
             correct = 100 * np.mean([r["correct"] for r in sel])
+            rates = np.nan_to_num([r["heldout_success_rate"] for r in sel], nan=0.0)
             out.append({"objects": label, "trials": len(sel), "held": held,
                         "held_pct": round(100 * held / len(sel), 1),
+                        "heldout_pct": round(100 * float(np.mean(rates)), 1),
                         "correct_pct": round(correct, 1)})  # fmt: skip
 
     for kind in ("primitive", "catalogue"):
@@ -162,8 +194,13 @@ def run_control_study(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     preset: str = "strict",
+    method: str = "search",
+    heldout: int = HELDOUT_RUNS,
 ) -> list[dict]:
     """Fit, predict, simulate; write trials.csv, summary.csv/.md, manifest."""
+    heldout = robust.check_runs(heldout)  # before the minutes of training
+    if method not in ctl.METHODS:
+        raise ValueError(f"method must be one of {ctl.METHODS}, got {method!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started, t0 = now(), time.perf_counter()
@@ -171,17 +208,20 @@ def run_control_study(
     trials = load_dataset(dataset, subjects)
     controller = fit_controller(trials, iterations, seed, hand)
     rows = run_trials(
-        controller, controller.test, objects, fraction, protocol, hand, progress, preset
-    )
+        controller, controller.test, objects, fraction, protocol, hand, progress, preset, method,
+        heldout,
+    )  # fmt: skip
     summary = summarise(rows)
     write_csv(rows, out / "trials.csv")
     write_csv(summary, out / "summary.csv")
     text = (
-        f"# Classifier-driven grasps, {GROUP} ({protocol}, {preset})\n\n"
+        f"# Classifier-driven grasps, {GROUP} ({protocol}, {preset}, placed by {method})\n\n"
         f"{len(controller.test)} held-out trials (subjects never trained on), predicted "
         f"from the first {100 * fraction:.0f} % "
         "of their motion; each predicted type's synergy posture executed on the object of "
-        f"the trial's true type.\n\n{markdown_table(summary)}\n"
+        f"the trial's true type. `held`: at the planned pose; `heldout_pct`: the mean rate "
+        f"over {heldout} executions with the palm perturbed (1 mm, 1° std per axis)."
+        f"\n\n{markdown_table(summary)}\n"
     )
     (out / "summary.md").write_text(text)
     postures = {g: np.degrees(q).round(2).tolist() for g, q in controller.postures.items()}
@@ -190,7 +230,9 @@ def run_control_study(
          "objects": objects, "fraction": fraction, "protocol": protocol, "preset": preset,
          "seed": seed,
          "cnn": controller.classifier.get_params(), "postures_deg": postures,
-         "placements": {k: vars(v) for k, v in ctl.PLACEMENTS.items()},
+         "method": method, "heldout_runs": heldout,
+         "placements": {k: vars(v) for k, v in ctl.PLACEMENTS.items()}
+         if method == "rule" else {"grid": ctl.SEARCH_GRID, "tol_m": ctl.SEARCH_TOL},
          "versions": versions(), "git": git_commit(), "machine": machine(),
          "started": started, "elapsed_s": round(time.perf_counter() - t0, 1)},
         out,

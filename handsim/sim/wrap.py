@@ -164,7 +164,7 @@ def wrap_pose(
     return t
 
 
-class _Cover:
+class SphereCover:
     """Sphere-cover clearances of some links (names starting with ``prefix``) for
     batches of postures, the palm at ``object_from_palm``."""
 
@@ -200,20 +200,25 @@ class _Cover:
             out[:, k] = gap[:, self._slot == k].min(axis=1) <= tol
         return out
 
+    def touching_spheres(
+        self, gap: np.ndarray, centres: np.ndarray, tol: float
+    ) -> tuple[list[int], np.ndarray]:
+        """For one posture (gap (S,), centres (S, 3)): the touching links (hand link
+        indices) and the centre of each one's closest sphere (n, 3)."""
+        links, pts = [], []
+        for k, link in enumerate(self.links):
+            m = self._slot == k
+            if gap[m].min() <= tol:
+                links.append(int(link))
+                pts.append(centres[m][np.argmin(gap[m])])
+        return links, np.asarray(pts).reshape(-1, 3)
+
     def contact_points(self, gap: np.ndarray, centres: np.ndarray, tol: float) -> list:
         """Per posture, the closest sphere centre of every touching link."""
-        out = []
-        for g, c in zip(gap, centres, strict=True):
-            pts = []
-            for k in range(len(self.links)):
-                m = self._slot == k
-                if g[m].min() <= tol:
-                    pts.append(c[m][np.argmin(g[m])])
-            out.append(np.asarray(pts).reshape(-1, 3))
-        return out
+        return [self.touching_spheres(g, c, tol)[1] for g, c in zip(gap, centres, strict=True)]
 
 
-def _first_contact(cover: _Cover, q0: np.ndarray, q1: np.ndarray, tol: float) -> np.ndarray:
+def _first_contact(cover: SphereCover, q0: np.ndarray, q1: np.ndarray, tol: float) -> np.ndarray:
     """Path parameters (M,) in [0, 1] where q0 + s (q1 - q0) first touches (within
     ``tol``, not penetrating deeper than ``tol``); 1 where it never touches.
 
@@ -242,7 +247,7 @@ def _first_contact(cover: _Cover, q0: np.ndarray, q1: np.ndarray, tol: float) ->
 
 
 def close_chain(
-    cover: _Cover, hand: Hand, q0: np.ndarray, target: np.ndarray, tol: float
+    cover: SphereCover, hand: Hand, q0: np.ndarray, target: np.ndarray, tol: float
 ) -> np.ndarray:
     """SGcloseHand's rule for one chain, batched: every posture (M, 15) moves toward its
     target; a link that touches stops the joints that move it, the joints beyond go on;
@@ -287,7 +292,7 @@ def close_fingers(
     names = hand.joint_names
     q = np.asarray(q_pre, float).copy()
     for f in FINGERS:
-        cover = _Cover(hand, obj, object_from_palm, f + "_")
+        cover = SphereCover(hand, obj, object_from_palm, f + "_")
         target = q.copy()
         for j in (names.index(f"{f}_mcp"), names.index(f"{f}_pip")):
             target[j] = hand.upper[j]
@@ -323,7 +328,7 @@ def _self_contact(hand: Hand, thumb_centres: np.ndarray, q: np.ndarray, t) -> np
             for li in s.link
         ]
     )
-    cover_all = _Cover(hand, None, t, "")
+    cover_all = SphereCover(hand, None, t, "")
     others = cover_all.centres(q)[:, other]
     r_other = s.radius[other]
     r_thumb = s.radius[np.array([names[li].startswith("thumb") for li in s.link])]
@@ -340,7 +345,7 @@ def _self_contact(hand: Hand, thumb_centres: np.ndarray, q: np.ndarray, t) -> np
 
 def _base_angles(hand, obj, t, q_fingers, axis, normal, tol) -> np.ndarray:
     """Contact angles (rad) of the palm and the closed fingers (the thumb left out)."""
-    rest = _Cover(hand, obj, t, "")
+    rest = SphereCover(hand, obj, t, "")
     gap, centres = rest.gaps(q_fingers[None, :])
     thumb = np.array([hand.link_names[li].startswith("thumb") for li in rest.link])
     gap = np.where(thumb[None], np.inf, gap)
@@ -352,7 +357,7 @@ def _thumb_openings(hand, obj, t, q_pre, q_fingers, thumbs, base, axis, normal, 
     where the thumb does not touch the object, penetrates it, touches another link, or
     cannot get there along the straight line from the pre-shape (checked best first,
     until THUMB_KEEP postures pass)."""
-    cover = _Cover(hand, obj, t, "thumb")
+    cover = SphereCover(hand, obj, t, "thumb")
     q = np.tile(q_fingers, (len(thumbs), 1))
     q[:, :4] = thumbs
     gap, centres = cover.gaps(q)
