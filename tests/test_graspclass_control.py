@@ -11,6 +11,7 @@ from handsim.graspclass.data import frame_set
 from handsim.graspclass.synergies import extract
 from handsim.motion.synth import TrajectoryGenerator
 from handsim.objects import load
+from handsim.sim import placement as pl
 from handsim.sim.heuristic import PALM_FACE_Z
 
 
@@ -84,8 +85,8 @@ def test_demo_writes_a_gif_per_object_with_the_prediction_drawn(tmp_path):
 
 def test_the_search_grid_faces_the_object_from_two_axes_at_every_turn_and_offset():
     obj = load(ctl.PRIMITIVES["cube"])
-    placements = ctl.search_placements(obj)
-    grid = ctl.SEARCH_GRID
+    placements = pl.search_placements(obj)
+    grid = pl.SEARCH_GRID
     assert len(placements) == np.prod([len(v) for v in grid.values()])
     verts = np.c_[obj.mesh.vertices, np.ones(len(obj.mesh.vertices))]
     for t, values in placements[:: len(placements) // 17]:
@@ -99,14 +100,14 @@ def test_the_search_grid_faces_the_object_from_two_axes_at_every_turn_and_offset
 @pytest.fixture(scope="module")
 def cube_search(hand, postures):
     obj = load(ctl.PRIMITIVES["cube"])
-    return obj, ctl.search_grasp(hand, obj, postures[10])
+    return obj, pl.search_grasp(hand, obj, postures[10], planner="graspclass-synergy")
 
 
 def test_the_searched_grasp_is_force_closure_and_certified(hand, cube_search):
     obj, grasp = cube_search
     assert grasp.metrics.force_closure and grasp.metrics.epsilon_l1 > 0
-    assert len(grasp.contacts.links) >= ctl.MIN_CONTACTS
-    assert grasp.penetration <= ctl.SEARCH_TOL
+    assert len(grasp.contacts.links) >= pl.MIN_CONTACTS
+    assert grasp.penetration <= pl.SEARCH_TOL
     assert grasp.params["method"] == "search"
     # every contact lies on the object's surface, its normal pointing inward
     points, normals = grasp.contacts.points, grasp.contacts.normals
@@ -118,7 +119,7 @@ def test_the_searched_grasp_is_force_closure_and_certified(hand, cube_search):
 def test_cover_contacts_refuses_a_penetrating_posture(hand):
     obj = load(ctl.PRIMITIVES["cube"])
     t = ctl.palm_pose(obj, ctl.Placement(gap=-0.005))  # the palm 5 mm inside the cube
-    assert ctl.cover_contacts(hand, obj, t, hand.pose("open")) is None
+    assert pl.cover_contacts(hand, obj, t, hand.pose("open")) is None
 
 
 def test_execute_names_the_placement_methods(hand, postures):

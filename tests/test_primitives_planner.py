@@ -166,3 +166,16 @@ def test_cli_rejects_a_bad_component_count(tmp_path, capsys):
     code = main(["primitives", "fit", "--components", "many", "--out", str(tmp_path / "m")])
     assert code == 2
     assert "--components must be 'bic' or a number" in capsys.readouterr().err
+
+
+def test_the_rule_placement_still_plans_certified_grasps(hand):
+    import planners
+    from handsim.objects import load
+
+    can = load("ycb:005_tomato_soup_can")
+    planner = planners.get("primitives", placement="rule", n_candidates=4)
+    result = planner.plan(hand, can, 1, seed=0)
+    assert len(result) == 1, result.reason
+    grasp = result.grasps[0]
+    assert grasp.params["placement"] == "rule" and grasp.penetration <= 1e-3
+    assert grasp.trace[0].scores["candidate"] in (0.0, 1.0, 2.0, 3.0)

@@ -102,7 +102,7 @@ DEFAULT: dict[str, Any] = {
         {"name": "synergy-physics"},  # handsim.pipeline.PhysicsRanked around it
         {"name": "energy"},
         {"name": "anneal", "params": {"steps": 300}},
-        {"name": "primitives"},  # seed 003: descriptor -> GP -> trajectory, no search
+        {"name": "primitives"},  # seed 003: descriptor -> GP -> movement, placement searched
     ],
 }
 

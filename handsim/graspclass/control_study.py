@@ -31,6 +31,7 @@ from handsim.graspclass.synergies import extract
 from handsim.hand import Hand, load_hand
 from handsim.motion.trials import Trial
 from handsim.objects import load
+from handsim.sim import placement as pl
 from handsim.sim import robust
 from handsim.sim.config import SimConfig
 
@@ -232,7 +233,7 @@ def run_control_study(
          "cnn": controller.classifier.get_params(), "postures_deg": postures,
          "method": method, "heldout_runs": heldout,
          "placements": {k: vars(v) for k, v in ctl.PLACEMENTS.items()}
-         if method == "rule" else {"grid": ctl.SEARCH_GRID, "tol_m": ctl.SEARCH_TOL},
+         if method == "rule" else {"grid": pl.SEARCH_GRID, "tol_m": pl.SEARCH_TOL},
          "versions": versions(), "git": git_commit(), "machine": machine(),
          "started": started, "elapsed_s": round(time.perf_counter() - t0, 1)},
         out,

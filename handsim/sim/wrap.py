@@ -44,6 +44,7 @@ result with PyBullet's closest points on the simulated bodies.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,10 +167,13 @@ def wrap_pose(
 
 class SphereCover:
     """Sphere-cover clearances of some links (names starting with ``prefix``) for
-    batches of postures, the palm at ``object_from_palm``."""
+    batches of postures, the palm at ``object_from_palm``: one pose (4, 4) for every
+    posture, or one per posture (N, 4, 4), row for row (:meth:`take`, :meth:`repeat`
+    keep them aligned when the postures are subset or sampled)."""
 
     def __init__(self, hand: Hand, obj, object_from_palm: np.ndarray, prefix: str):
-        self.hand, self.obj, self.t = hand, obj, object_from_palm
+        self.hand, self.obj = hand, obj
+        self.t = np.asarray(object_from_palm, dtype=float)
         s = sphere_set(hand)
         names = hand.link_names
         mask = np.array([names[li].startswith(prefix) for li in s.link])
@@ -178,9 +182,27 @@ class SphereCover:
         self.centre = s.centre[mask]
         self.radius = s.radius[mask]
 
+    def take(self, rows: np.ndarray) -> SphereCover:
+        """The cover of the postures ``rows`` (itself when all share one palm pose)."""
+        if self.t.ndim == 2:
+            return self
+        out = copy.copy(self)
+        out.t = self.t[rows]
+        return out
+
+    def repeat(self, r: int) -> SphereCover:
+        """The cover of each posture's ``r`` consecutive samples (rows repeated)."""
+        if self.t.ndim == 2:
+            return self
+        out = copy.copy(self)
+        out.t = np.repeat(self.t, r, axis=0)
+        return out
+
     def centres(self, q: np.ndarray) -> np.ndarray:
         """(N, S, 3) sphere centres (object frame) for postures q (N, 15)."""
         q = np.atleast_2d(q)
+        if self.t.ndim == 3 and len(self.t) != len(q):
+            raise ValueError(f"{len(q)} postures for {len(self.t)} palm poses")
         rot, pos = kinematics.forward_selected(
             self.hand.tree, self.hand.expand(q), self.t, self.links
         )
@@ -227,7 +249,7 @@ def _first_contact(cover: SphereCover, q0: np.ndarray, q1: np.ndarray, tol: floa
     q0 = np.broadcast_to(q0, q1.shape)
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     qs = q0[:, None, :] + s[None, :, None] * (q1 - q0)[:, None, :]
-    gap, _ = cover.gaps(qs.reshape(-1, q1.shape[1]))
+    gap, _ = cover.repeat(PATH_SAMPLES).gaps(qs.reshape(-1, q1.shape[1]))
     gmin = gap.min(axis=1).reshape(len(q1), PATH_SAMPLES)
     touched = gmin <= tol
     hit = touched.any(axis=1)
@@ -237,9 +259,10 @@ def _first_contact(cover: SphereCover, q0: np.ndarray, q1: np.ndarray, tol: floa
         lo = s[np.maximum(first[hit] - 1, 0)]
         hi = s[first[hit]]
         d0, d1 = q0[hit], q1[hit] - q0[hit]
+        hit_cover = cover.take(np.flatnonzero(hit))
         for _ in range(BISECTIONS):
             mid = 0.5 * (lo + hi)
-            deep = cover.gaps(d0 + mid[:, None] * d1)[0].min(axis=1) < -tol
+            deep = hit_cover.gaps(d0 + mid[:, None] * d1)[0].min(axis=1) < -tol
             hi = np.where(deep, mid, hi)
             lo = np.where(deep, lo, mid)
         out[hit] = lo
@@ -269,9 +292,10 @@ def close_chain(
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        s = _first_contact(cover, q[idx], target[idx], tol)
+        sub = cover.take(idx)
+        s = _first_contact(sub, q[idx], target[idx], tol)
         q[idx] = q[idx] + s[:, None] * (target[idx] - q[idx])
-        gap, _ = cover.gaps(q[idx])
+        gap, _ = sub.gaps(q[idx])
         touch = cover.touching(gap, tol)
         done = (s >= 1.0) | touch[:, last] | ~touch.any(axis=1)
         for row, i in enumerate(idx):

@@ -7,28 +7,47 @@ For an object (any mesh):
    (:class:`planners.primitives.model.PrimitivesModel`): the synergy-input trajectory
    w(φ) of the movement and its predictive standard deviation. The hand's joint path
    is q(φ) = q̄ + S w(φ) in the model's primitives.
-2. **Placement by the category's approach rule** (:data:`planners.primitives.tasks.APPROACH`):
-   the object's principal axes along the rule's palm axes (side for prolate objects,
-   from the top for disks and oblate ones, lateral for small thin ones), its centre
-   at the rule's grasp point of the predicted final posture, then the hand backed off
-   along its palm normal until its pre-grasp posture — the most open posture of the
-   predicted movement — clears the object by ``clearance``.
-3. **Approach and closing along the trajectory.** The wrist moves along the palm
-   normal to the first contact (:func:`planners.closing.approach`); the fingers then
-   follow the predicted path from the pre-grasp posture to the final one and on by
-   ``squeeze`` of that travel, with SynGrasp's adaptive closing
+2. **Placement.** By default (``placement="search"``) the palm placement is searched
+   (:mod:`handsim.sim.placement`, shared with the grasp-type control): the GP mean's
+   movement, from its pre-grasp posture (the most open one before φ = 0.7) toward its
+   final posture and on up to ``reach`` times that travel, is executed at each of
+   300 palm placements (the palm facing the object along its shortest or middle
+   principal axis, six turns about the palm normal, the object's centre shifted
+   ±20 mm across and 50–90 mm along the palm, 2 mm from the palm face; every finger
+   and then the thumb close by SynGrasp's SGcloseHand rule along the straight line in
+   joint space, where the rule placement follows the predicted path itself; the
+   synthetic movements are that line up to per-joint lags and the reach-to-grasp
+   opening); the links
+   within 1 mm are the contacts, and the force-closure grasps of largest L1 ε whose
+   exact penetration is ≤ 1 mm are returned with every metric. All 300 close as one
+   batch. The rule placement predicted the thumb's place badly (the chips can's thumb
+   23 mm up its axis from the fingers' span, no balance of moments): with it the top
+   grasp held 27 of the catalogue's 132 (object, seed) runs, with the search 51
+   (docs/primitives.md).
+
+   ``placement="rule"``, the seed's approach by category
+   (:data:`planners.primitives.tasks.APPROACH`): the object's principal axes along the
+   rule's palm axes (side for prolate objects, from the top for disks and oblate ones,
+   lateral for small thin ones), its centre at the rule's grasp point of the predicted
+   final posture, then the hand backed off along its palm normal until its pre-grasp
+   posture clears the object by ``clearance``; then steps 3 and 4.
+3. **Approach and closing along the trajectory** (rule placement). The wrist moves
+   along the palm normal to the first contact (:func:`planners.closing.approach`); the
+   fingers then follow the predicted path from the pre-grasp posture to the final one
+   and on by ``squeeze`` of that travel, with SynGrasp's adaptive closing
    (:func:`planners.closing.close_hand`: a finger stops where it touches). The path is
    a one-input "basis" (:class:`PathBasis`) whose input runs along the trajectory.
-4. **Force closure and certification** as every closing planner: ≥ 3 contacts with
-   the thumb opposed, the search metrics, ranking by force closure then ε and volume,
-   the exact-penetration certificate (pushed out along the same path when over
-   1 mm), every metric for the grasps returned.
+4. **Force closure and certification** as every closing planner (rule placement): ≥ 3
+   contacts with the thumb opposed, the search metrics, ranking by force closure then
+   ε and volume, the exact-penetration certificate (pushed out along the same path
+   when over 1 mm), every metric for the grasps returned.
 
-Candidates: the GP mean placed four ways (the four proper half-turn flips of the
-object's frame), then draws of the trajectory (each input shifted by a standard
-normal times ``sample_sd`` times its predictive standard deviation, the same shift at
-every phase) in the same four placements; planning stops when ``n_grasps`` grasps
-have force closure. There is no search beyond these ``n_candidates`` executions.
+Candidates of the rule placement: the GP mean placed four ways (the four proper
+half-turn flips of the object's frame), then draws of the trajectory (each input
+shifted by a standard normal times ``sample_sd`` times its predictive standard
+deviation, the same shift at every phase) in the same four placements; planning stops
+when ``n_grasps`` grasps have force closure. The searched placement executes the GP
+mean alone and does not depend on the seed.
 """
 
 from __future__ import annotations
@@ -45,6 +64,7 @@ from handsim.grasp import Grasp, PlanResult, StageRecord
 from handsim.motion.primitives import N_FRAMES
 from handsim.objects.curvature import shape_features
 from handsim.objects.descriptor import describe
+from handsim.sim.placement import MIN_CONTACTS, SEARCH_TOL, search_grasps
 from planners.base import check_n_grasps
 from planners.closing import (
     CloseSettings,
@@ -58,7 +78,7 @@ from planners.closing import (
     opposition,
     size_reason,
 )
-from planners.params import CONTACT_MODEL, MU, Float, Int, K, Positive, Rule
+from planners.params import CONTACT_MODEL, MU, Choice, Float, Int, K, Positive, Rule
 from planners.primitives.model import resolve_model
 from planners.primitives.tasks import APPROACH, Approach
 
@@ -73,6 +93,8 @@ MOVING = np.radians(10.0)
 #: Retreat step and the most steps when backing the hand off the object (m).
 RETREAT_STEP = 4e-3
 RETREAT_STEPS = 60
+#: How the predicted movement is placed on the object (module docstring).
+PLACEMENTS = ("rule", "search")
 
 
 class PathBasis:
@@ -169,6 +191,12 @@ class PrimitivesPlanner(ClosingPlanner):
     sample_sd : scale of the trajectory draws, in predictive standard deviations.
     close_step : path-parameter step of the closing (the path runs over 1 + squeeze).
     mu, contact_model : friction coefficient and contact model of the grasps.
+    placement : ``"search"`` (the GP mean's movement at every palm placement of
+        :data:`handsim.sim.placement.SEARCH_GRID`) or ``"rule"`` (the category's
+        approach rule and the candidates of the module docstring; ``n_candidates``,
+        ``clearance``, ``squeeze``, ``sample_sd`` and ``close_step`` apply to it only).
+    reach : with ``placement="search"``, how far the fingers may close toward and past
+        the predicted final posture, as a multiple of the pre-grasp → final travel.
     """
 
     name = "primitives"
@@ -183,6 +211,8 @@ class PrimitivesPlanner(ClosingPlanner):
         "close_step": Positive(),
         "mu": MU,
         "contact_model": CONTACT_MODEL,
+        "placement": Choice(*PLACEMENTS),
+        "reach": Float(1.0),
     }
 
     def __init__(
@@ -198,6 +228,8 @@ class PrimitivesPlanner(ClosingPlanner):
         close_step: float = 0.04,
         mu: float = DEFAULT_MU,
         contact_model: str = "hard",
+        placement: str = "search",
+        reach: float = 1.5,
     ):
         self.model = model
         self.k = k
@@ -209,6 +241,8 @@ class PrimitivesPlanner(ClosingPlanner):
         self.close_step = close_step
         self.mu = mu
         self.contact_model = contact_model
+        self.placement = placement
+        self.reach = reach
 
     def _settings(self) -> CloseSettings:
         return replace(CloseSettings(), close_step=self.close_step, close_span=1.0 + self.squeeze)
@@ -278,6 +312,8 @@ class PrimitivesPlanner(ClosingPlanner):
         descriptor = getattr(obj, "descriptor", None) or describe(obj.mesh.convex_hull)
         features = shape_features(obj.mesh, descriptor)
         pred = model.predict(features)
+        if self.placement == "search":
+            return self._plan_search(hand, obj, run, pred, prim, n_grasps, t_start)
         axes, _ = object_frame(obj)
         rng = np.random.default_rng(seed)
         predict_time = time.perf_counter() - t_start
@@ -339,6 +375,87 @@ class PrimitivesPlanner(ClosingPlanner):
             reason = f"found {len(grasps)} of {n_grasps} grasps"
         log.info(
             "primitives planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start
+        )
+        return PlanResult(tuple(grasps), reason, {"category": float(pred.category)})
+
+    def _plan_search(self, hand, obj, run, pred, prim, n_grasps: int, t_start: float):
+        """``placement="search"``: the GP mean's movement, pre-grasp to final posture,
+        executed at every placement of the search grid (:mod:`handsim.sim.placement`)."""
+        phase = np.linspace(0.0, 1.0, N_FRAMES)
+        path = prim.to_joints(pred.dense(phase))
+        j = pre_index(hand, path, phase)
+        q_pre, q_final = path[j], path[-1]
+        predict_time = time.perf_counter() - t_start
+        t0 = time.perf_counter()
+        fields = {
+            "mu": run.mu,
+            "contact_model": run.contact_model,
+            "basis": str(self.basis),
+            "k": run.basis.k,
+            "params": self.get_params(),
+        }
+        found = search_grasps(
+            hand, obj, q_final, n_grasps, tol=min(SEARCH_TOL, run.settings.max_penetration),
+            reach=self.reach, q_from=q_pre, planner=self.name, fields=fields,
+        )  # fmt: skip
+        search_time = time.perf_counter() - t0
+        z_of = run.basis.to_synergy
+        grasps = []
+        params = self.get_params()
+        for g in found:
+            placed = {
+                k: float(g.params[k]) for k in ("normal_axis", "turn_deg", "palm_x", "palm_y")
+            }
+            report = g.metrics
+            key = self._key(report)
+            pre = StageRecord(
+                "pre_grasp",
+                g.object_from_palm,
+                q_pre,
+                z_of(q_pre),
+                {"pre_phase": float(phase[j]), "category": float(pred.category),
+                 "mean_sd": float(pred.sd.mean()), **placed},
+                predict_time,
+            )  # fmt: skip
+            contact = StageRecord(
+                "contact",
+                g.object_from_palm,
+                g.q,
+                z_of(g.q),
+                {"n_contacts": float(g.contacts.n), "penetration_mm": g.penetration * 1e3,
+                 "epsilon_l1": key[0], "gws_volume": key[1]},
+                search_time,
+            )  # fmt: skip
+            fc = StageRecord(
+                "force_closure",
+                g.object_from_palm,
+                g.q,
+                z_of(g.q),
+                {"epsilon_l1": key[0], "gws_volume": key[1],
+                 "force_closure": float(bool(report.force_closure))},
+                0.0,
+            )  # fmt: skip
+            g = replace(
+                g,
+                params=params,  # the grid values are in the pre-grasp record's scores
+                z=z_of(g.q),
+                trace=(pre, contact, fc),
+                stage_times={"pre_grasp": predict_time, "contact": search_time,
+                             "force_closure": 0.0},
+            )  # fmt: skip
+            grasps.append(self._complete(hand, obj, run, g))
+        reason = ""
+        if not grasps:
+            reason = (
+                f"no placement of the search grid gives {MIN_CONTACTS} contacts within "
+                f"{SEARCH_TOL * 1e3:.0f} mm of exact non-penetration (category {pred.category})"
+            )
+        elif len(grasps) < n_grasps:
+            reason = f"found {len(grasps)} of {n_grasps} grasps"
+        log.info(
+            "primitives planner (search): %d grasps in %.2f s",
+            len(grasps),
+            time.perf_counter() - t_start,
         )
         return PlanResult(tuple(grasps), reason, {"category": float(pred.category)})
 

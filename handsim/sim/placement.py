@@ -1,0 +1,219 @@
+"""The palm placement search: a target posture executed at a grid of palm placements,
+the best force-closure grasp kept (no simulation).
+
+At each placement of :data:`SEARCH_GRID` the palm faces the object along its shortest
+or its middle principal axis, turned about the palm normal, the object's centre
+shifted across and along the palm, its surface ``gap`` from the palm face. Every
+finger and then the thumb close from the pre-shape toward the target posture and on
+along the same direction, up to ``reach`` times the way, by SynGrasp's SGcloseHand
+rule (:func:`handsim.sim.wrap.close_chain`: a link that touches stops the joints that
+move it, the distal ones go on); the links within ``tol`` of the object are the
+grasp's contacts. The placement whose grasp is force closure with the largest L1 ε
+(:mod:`handsim.quality`) and penetrates the object by at most ``tol`` in exact
+geometry (:mod:`handsim.penetration`) wins.
+
+Used by the grasp-type control (:mod:`handsim.graspclass.control`, the type's synergy
+posture) and the ``primitives`` planner (``placement="search"``, the predicted final
+posture).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+
+from handsim.contacts import Contacts
+from handsim.errors import HandsimError
+from handsim.grasp import Grasp
+from handsim.hand import Hand
+from handsim.penetration import penetration
+from handsim.quality import evaluate
+from handsim.sim.heuristic import PALM_FACE_Z
+from handsim.sim.wrap import SphereCover, close_chain
+
+
+def object_from_palm(obj, r: np.ndarray, x: float, y: float, gap: float) -> np.ndarray:
+    """(4, 4) object_from_palm with the palm axes ``r`` (columns, object frame), the
+    object's centre at (x, y) in the palm plane and its surface ``gap`` below the palm
+    face along the palm normal."""
+    verts = np.asarray(obj.mesh.vertices) - np.asarray(obj.center_mass)
+    half = float(np.abs(verts @ r[:, 2]).max())  # extent along the palm normal
+    centre_in_palm = np.array([x, y, PALM_FACE_Z - gap - half])
+    t = np.eye(4)
+    t[:3, :3] = r
+    t[:3, 3] = np.asarray(obj.center_mass) - r @ centre_in_palm
+    return t
+
+
+def palm_axes(obj, normal_axis: int) -> np.ndarray:
+    """Palm axes (columns): across the palm the longest of the two other principal
+    axes, along the palm normal the principal axis ``normal_axis`` (0 longest)."""
+    axes = np.asarray(obj.principal_axes, dtype=float)  # rows, longest extent first
+    across, along = (k for k in range(3) if k != normal_axis)
+    r = np.column_stack([axes[across], axes[along], axes[normal_axis]])
+    if np.linalg.det(r) < 0:
+        r[:, 2] *= -1
+    return r
+
+
+#: The placement search: the principal axis along the palm normal (2 shortest,
+#: 1 middle), the turn about the palm normal (deg), the object's centre across (x) and
+#: along (y) the palm (m; the knuckles are at 82 mm): 2 x 6 x 5 x 5 = 300 placements.
+SEARCH_GRID = {
+    "normal_axis": (2, 1),
+    "turn_deg": (0.0, 30.0, 60.0, 90.0, 120.0, 150.0),
+    "palm_x": (-0.02, -0.01, 0.0, 0.01, 0.02),
+    "palm_y": (0.05, 0.06, 0.07, 0.08, 0.09),
+}
+#: A link this close (m) to the object touches it; the deepest exact penetration a
+#: searched grasp may have.
+SEARCH_TOL = 0.001
+#: Fewer contacts than this cannot be force closure with hard fingers here; skipped.
+MIN_CONTACTS = 3
+
+
+def search_placements(
+    obj, gap: float = 0.002, grid: dict | None = None
+) -> list[tuple[np.ndarray, dict]]:
+    """(object_from_palm, its grid values) of every placement of ``grid`` (the keys of
+    :data:`SEARCH_GRID`; None: that grid)."""
+    out = []
+    grid = SEARCH_GRID if grid is None else grid
+    for axis, turn, x, y in itertools.product(
+        grid["normal_axis"], grid["turn_deg"], grid["palm_x"], grid["palm_y"]
+    ):
+        c, s = np.cos(np.radians(turn)), np.sin(np.radians(turn))
+        r = palm_axes(obj, axis) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        values = {"normal_axis": axis, "turn_deg": turn, "palm_x": x, "palm_y": y, "gap": gap}
+        out.append((object_from_palm(obj, r, x, y, gap), values))
+    return out
+
+
+def close_chains(
+    hand: Hand, obj, object_from_palm: np.ndarray, q_from: np.ndarray, q_to: np.ndarray,
+    tol: float = SEARCH_TOL,
+) -> np.ndarray:  # fmt: skip
+    """Each finger, then the thumb, closed from ``q_from`` toward ``q_to`` by the
+    SGcloseHand rule (:func:`handsim.sim.wrap.close_chain`; sphere cover against the
+    object's signed distance). One palm pose (4, 4) gives the closed posture (15,);
+    a batch (M, 4, 4) closes at every pose at once and gives (M, 15)."""
+    t = np.asarray(object_from_palm, dtype=float)
+    m = 1 if t.ndim == 2 else len(t)
+    q = np.array(np.broadcast_to(np.asarray(q_from, dtype=float), (m, hand.n_dof)))
+    q_to = np.broadcast_to(np.asarray(q_to, dtype=float), q.shape)
+    names = hand.joint_names
+    for chain in ("index", "middle", "ring", "little", "thumb"):
+        cols = [i for i, n in enumerate(names) if n.startswith(chain + "_")]
+        target = q.copy()
+        target[:, cols] = q_to[:, cols]
+        cover = SphereCover(hand, obj, t, chain + "_")
+        q = close_chain(cover, hand, q, target, tol)
+    return q[0] if t.ndim == 2 else q
+
+
+def cover_contacts(
+    hand: Hand, obj, object_from_palm: np.ndarray, q: np.ndarray, tol: float = SEARCH_TOL
+) -> Contacts | None:
+    """One contact per link within ``tol`` of the object (the object point nearest its
+    nearest cover sphere, the inward normal there); None when a sphere penetrates
+    deeper than ``tol``. A batch of palm poses (M, 4, 4) and postures (M, 15) gives a
+    list of M."""
+    t = np.asarray(object_from_palm, dtype=float)
+    qs = np.atleast_2d(np.asarray(q, dtype=float))
+    cover = SphereCover(hand, obj, t, "")
+    gaps, centres = cover.gaps(qs)
+    out: list[Contacts | None] = []
+    for gap, c in zip(gaps, centres, strict=True):
+        if gap.min() < -tol:
+            out.append(None)
+            continue
+        links, nearest = cover.touching_spheres(gap, c, tol)
+        if not links:
+            out.append(Contacts(np.zeros((0, 3)), np.zeros((0, 3))))
+            continue
+        points, _, normals = obj.closest(nearest)
+        names = tuple(hand.link_names[li] for li in links)
+        out.append(Contacts(points, -normals, links=names, keypoints=(None,) * len(names)))
+    return out[0] if t.ndim == 2 else out
+
+
+def ranked_placements(
+    hand: Hand, obj, q_target: np.ndarray, reach: float = 1.5, gap: float = 0.002,
+    tol: float = SEARCH_TOL, q_from: np.ndarray | None = None, grid: dict | None = None,
+    planner: str = "placement-search", fields: dict | None = None,
+) -> list[Grasp]:  # fmt: skip
+    """Every placement of ``grid`` with at least :data:`MIN_CONTACTS` contacts, executed
+    (module docstring; all placements closed as one batch) and ranked best first by
+    force closure, then L1 ε: the fingers close from ``q_from`` (None: the ``open``
+    pose) toward ``q_target`` and on along the same direction up to ``reach`` times
+    the way. ``fields``: further :class:`~handsim.grasp.Grasp` fields (μ, contact
+    model, basis, params). Not yet certified: :func:`search_grasps` does that."""
+    fields = dict(fields or {})
+    extra = fields.pop("params", {})
+    q_open = hand.pose("open") if q_from is None else np.asarray(q_from, dtype=float)
+    q_to = np.clip(q_open + reach * (q_target - q_open), hand.lower, hand.upper)
+    placements = search_placements(obj, gap, grid)
+    poses = np.stack([t for t, _ in placements])
+    closed = close_chains(hand, obj, poses, q_open, q_to, tol)
+    found = cover_contacts(hand, obj, poses, closed, tol)
+    scored = []
+    for k, ((t, values), q, contacts) in enumerate(zip(placements, closed, found, strict=True)):
+        if contacts is None or len(contacts.links) < MIN_CONTACTS:
+            continue
+        grasp = Grasp(
+            object_from_palm=t, q=q, contacts=contacts, q_pregrasp=q_open, hand=hand.name,
+            planner=planner, params={**extra, **values, "reach": reach, "method": "search"},
+            object_spec=obj.spec, **fields,
+        )  # fmt: skip
+        # the ranking metrics are the contacts' alone: no synergy basis to load
+        report = evaluate(
+            hand, obj, dataclasses.replace(grasp, k=None), metrics=("force_closure", "hull")
+        )
+        scored.append((not report.force_closure, -report.epsilon_l1, k, grasp))
+    scored.sort(key=lambda s: s[:3])
+    return [s[-1] for s in scored]
+
+
+def _certified(hand, obj, grasp: Grasp) -> Grasp:
+    depth = penetration(hand, obj, grasp.q, grasp.object_from_palm).depth
+    return dataclasses.replace(grasp, penetration=depth)
+
+
+def _complete(hand, obj, grasp: Grasp) -> Grasp:
+    return dataclasses.replace(grasp, metrics=evaluate(hand, obj, grasp))
+
+
+def search_grasps(
+    hand: Hand, obj, q_target: np.ndarray, n: int = 1, tol: float = SEARCH_TOL, **search
+) -> list[Grasp]:
+    """Up to ``n`` grasps of :func:`ranked_placements` (``search``: its arguments), best
+    first, each penetrating the object by at most ``tol`` in exact geometry, with its
+    ``penetration`` and every metric; empty when none passes."""
+    out = []
+    for grasp in ranked_placements(hand, obj, q_target, tol=tol, **search):
+        if len(out) >= n:
+            break
+        grasp = _certified(hand, obj, grasp)
+        if grasp.penetration <= tol:
+            out.append(_complete(hand, obj, grasp))
+    return out
+
+
+def search_grasp(hand: Hand, obj, q_target: np.ndarray, tol: float = SEARCH_TOL, **search) -> Grasp:
+    """The best grasp of :func:`ranked_placements` within ``tol`` of exact
+    non-penetration; when none is, the best placement regardless (its ``penetration``
+    says how deep)."""
+    ranked = ranked_placements(hand, obj, q_target, tol=tol, **search)
+    if not ranked:
+        raise HandsimError(
+            f"no placement of the search grid gives {MIN_CONTACTS} contacts on {obj.spec}"
+        )
+    fallback = None
+    for grasp in ranked:
+        grasp = _certified(hand, obj, grasp)
+        if grasp.penetration <= tol:
+            return _complete(hand, obj, grasp)
+        fallback = fallback or grasp
+    return _complete(hand, obj, fallback)

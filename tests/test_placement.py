@@ -1,0 +1,62 @@
+"""The palm placement search (handsim.sim.placement): batched closing, contacts and
+the searched grasps of the primitives planner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planners
+from handsim.objects import load
+from handsim.sim import placement as pl
+from handsim.sim.wrap import SphereCover
+
+CUBE = "primitive:box:0.05,0.05,0.05:0.12"
+
+
+@pytest.fixture(scope="module")
+def cube():
+    return load(CUBE)
+
+
+def test_closing_every_placement_at_once_matches_closing_each_alone(hand, cube):
+    placements = pl.search_placements(cube)[::23]  # both normal axes, several turns
+    poses = np.stack([t for t, _ in placements])
+    q_open = hand.pose("open")
+    q_to = np.clip(q_open + 1.2, hand.lower, hand.upper)
+    batched = pl.close_chains(hand, cube, poses, q_open, q_to)
+    alone = np.stack([pl.close_chains(hand, cube, t, q_open, q_to) for t in poses])
+    assert batched.shape == (len(poses), hand.n_dof)
+    assert np.array_equal(batched, alone)
+    assert np.any(np.abs(batched - q_open).max(axis=1) > 0.1)  # the fingers did close
+    contacts = pl.cover_contacts(hand, cube, poses, batched)
+    for t, q, c in zip(poses, batched, contacts, strict=True):
+        single = pl.cover_contacts(hand, cube, t, q)
+        assert (c is None) == (single is None)
+        if c is not None:
+            assert c.links == single.links and np.array_equal(c.points, single.points)
+
+
+def test_a_cover_refuses_postures_that_do_not_match_its_palm_poses(hand, cube):
+    poses = np.stack([t for t, _ in pl.search_placements(cube)[:3]])
+    cover = SphereCover(hand, cube, poses, "index_")
+    with pytest.raises(ValueError, match="2 postures for 3 palm poses"):
+        cover.gaps(np.zeros((2, hand.n_dof)))
+    assert len(cover.take(np.array([0, 2])).t) == 2 and len(cover.repeat(4).t) == 12
+
+
+@pytest.mark.slow
+def test_the_primitives_planner_can_search_the_placement(hand):
+    obj = load("primitive:cylinder:0.03,0.14:0.2")
+    planner = planners.get("primitives", placement="search")
+    result = planner.plan(hand, obj, n_grasps=2, seed=0)
+    assert len(result.grasps) == 2, result.reason
+    best, second = result.grasps
+    assert best.planner == "primitives" and best.params["placement"] == "search"
+    assert best.metrics.force_closure and best.penetration <= pl.SEARCH_TOL
+    assert best.metrics.epsilon_l1 >= second.metrics.epsilon_l1
+    assert [s.stage for s in best.trace] == ["pre_grasp", "contact", "force_closure"]
+    assert set(best.trace[0].scores) >= {"normal_axis", "turn_deg", "palm_x", "palm_y"}
+    assert best.z.shape == (4,) and best.k == 4
+    # the closing started from the predicted movement's pre-grasp, not the open pose
+    assert not np.allclose(best.q_pregrasp, hand.pose("open"))
