@@ -1,6 +1,7 @@
 """Primitives model and planner speed (issue 21: fit <= 2 min, plan <= 0.5 s per object).
 
     python benchmarks/bench_primitives.py [--subjects 30] [--repeats 3] [--objects N]
+        [--skip-fit] [--placement search|rule|both]
 
 1. Fit: the shipped model's recipe (``handsim primitives fit``, task set "seed": 30
    subjects x 44 tasks x 3 repetitions = 3,960 movements). Timed apart: the shape
@@ -8,10 +9,11 @@
    100 Hz, low-pass, cut and resampled), and fitting on the trajectory set (PCA, a
    BIC-chosen GMM and its GMR per task, the GPs per category). Median over
    ``--repeats`` runs (the descriptors are computed once: they are cached).
-2. Plan: ``planners.get("primitives").plan(hand, obj, 1, seed=0)`` on every catalogue
-   object (or the first ``--objects``), after one warm-up plan (model load); median and
-   max of the per-object wall time, and the share of it in each stage (prediction,
-   approach and closing, certification and the full metric set).
+2. Plan: ``planners.get("primitives", placement=...).plan(hand, obj, 1, seed=0)`` on
+   every catalogue object (or the first ``--objects``), after one warm-up plan (model
+   load), for the searched placement (the default), the category rule or both; median
+   and max of the per-object wall time, and the share of it in each stage
+   (prediction; the placement search, or the best candidate's approach and closing).
 
 Runs on one core with BLAS threads pinned to 1 (run it under ``taskset -c 1``).
 """
@@ -62,14 +64,14 @@ def _fit(args) -> None:
     )
 
 
-def _plan(args) -> None:
+def _plan(args, placement: str) -> None:
     import planners
     from handsim.hand import load_hand
     from handsim.objects import catalogue_specs, load
 
     hand = load_hand("hand15")
     specs = catalogue_specs()[: args.objects] if args.objects else catalogue_specs()
-    planner = planners.get("primitives")
+    planner = planners.get("primitives", placement=placement)
     planner.plan(hand, load(specs[0]), 1, seed=0)  # warm-up: model load, solver compile
     times, stages, found = [], [], 0
     for spec in specs:
@@ -81,11 +83,12 @@ def _plan(args) -> None:
         if len(result):
             stages.append([result[0].stage_times[s] for s in ("pre_grasp", "contact")])
     share = np.median(np.array(stages) / np.array(times)[: len(stages), None], axis=0)
+    second = "placement search" if placement == "search" else "best candidate's closing"
     print(
-        f"plan 1 grasp on {len(specs)} objects ({found} with a grasp): median "
-        f"{statistics.median(times):.2f} s, max {max(times):.2f} s per object; median "
-        f"share: prediction {100 * share[0]:.0f} %, best candidate's approach and "
-        f"closing {100 * share[1]:.0f} %"
+        f"plan 1 grasp ({placement} placement) on {len(specs)} objects ({found} with a "
+        f"grasp): median {statistics.median(times):.2f} s, max {max(times):.2f} s per "
+        f"object; median share: prediction {100 * share[0]:.0f} %, {second} "
+        f"{100 * share[1]:.0f} %"
     )
 
 
@@ -95,6 +98,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--objects", type=int, default=0, help="first N catalogue objects")
     ap.add_argument("--skip-fit", action="store_true")
+    ap.add_argument("--placement", choices=("search", "rule", "both"), default="both")
     args = ap.parse_args()
     from handsim.bench.manifest import machine
 
@@ -105,7 +109,8 @@ def main() -> None:
     )
     if not args.skip_fit:
         _fit(args)
-    _plan(args)
+    for placement in ("search", "rule") if args.placement == "both" else (args.placement,):
+        _plan(args, placement)
 
 
 if __name__ == "__main__":
