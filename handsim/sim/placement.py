@@ -149,9 +149,9 @@ def ranked_placements(
     force closure, then L1 ε: the fingers close from ``q_from`` (None: the ``open``
     pose) toward ``q_target`` and on along the same direction up to ``reach`` times
     the way. ``fields``: further :class:`~handsim.grasp.Grasp` fields (μ, contact
-    model, basis, params). Not yet certified: :func:`search_grasps` does that."""
-    fields = dict(fields or {})
-    extra = fields.pop("params", {})
+    model, basis). Each grasp carries its ranking metrics (force closure, ε, volume);
+    not yet certified: :func:`search_grasps` does that."""
+    fields = fields or {}
     q_open = hand.pose("open") if q_from is None else np.asarray(q_from, dtype=float)
     q_to = np.clip(q_open + reach * (q_target - q_open), hand.lower, hand.upper)
     placements = search_placements(obj, gap, grid)
@@ -164,13 +164,14 @@ def ranked_placements(
             continue
         grasp = Grasp(
             object_from_palm=t, q=q, contacts=contacts, q_pregrasp=q_open, hand=hand.name,
-            planner=planner, params={**extra, **values, "reach": reach, "method": "search"},
+            planner=planner, params={**values, "reach": reach, "method": "search"},
             object_spec=obj.spec, **fields,
         )  # fmt: skip
         # the ranking metrics are the contacts' alone: no synergy basis to load
         report = evaluate(
             hand, obj, dataclasses.replace(grasp, k=None), metrics=("force_closure", "hull")
         )
+        grasp = dataclasses.replace(grasp, metrics=report)
         scored.append((not report.force_closure, -report.epsilon_l1, k, grasp))
     scored.sort(key=lambda s: s[:3])
     return [s[-1] for s in scored]
@@ -186,18 +187,20 @@ def _complete(hand, obj, grasp: Grasp) -> Grasp:
 
 
 def search_grasps(
-    hand: Hand, obj, q_target: np.ndarray, n: int = 1, tol: float = SEARCH_TOL, **search
-) -> list[Grasp]:
+    hand: Hand, obj, q_target: np.ndarray, n: int = 1, tol: float = SEARCH_TOL,
+    complete: bool = True, **search,
+) -> list[Grasp]:  # fmt: skip
     """Up to ``n`` grasps of :func:`ranked_placements` (``search``: its arguments), best
     first, each penetrating the object by at most ``tol`` in exact geometry, with its
-    ``penetration`` and every metric; empty when none passes."""
+    ``penetration`` and every metric (``complete=False``: only the ranking metrics, for
+    a caller that evaluates the grasp itself); empty when none passes."""
     out = []
     for grasp in ranked_placements(hand, obj, q_target, tol=tol, **search):
         if len(out) >= n:
             break
         grasp = _certified(hand, obj, grasp)
         if grasp.penetration <= tol:
-            out.append(_complete(hand, obj, grasp))
+            out.append(_complete(hand, obj, grasp) if complete else grasp)
     return out
 
 

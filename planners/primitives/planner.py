@@ -365,18 +365,9 @@ class PrimitivesPlanner(ClosingPlanner):
                 pen.depth,
             )
             grasps.append(self._complete(hand, obj, run, grasp))
-        reason = ""
-        if not grasps:
-            detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
-            reason = (
-                f"no grasp from {self.n_candidates} candidates (category {pred.category}): {detail}"
-            )
-        elif len(grasps) < n_grasps:
-            reason = f"found {len(grasps)} of {n_grasps} grasps"
-        log.info(
-            "primitives planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start
-        )
-        return PlanResult(tuple(grasps), reason, {"category": float(pred.category)})
+        detail = "; ".join(f"{why} ({n}x)" for why, n in sorted(reasons.items()))
+        none = f"no grasp from {self.n_candidates} candidates (category {pred.category}): {detail}"
+        return self._result(grasps, n_grasps, none, pred, t_start)
 
     def _plan_search(self, hand, obj, run, pred, prim, n_grasps: int, t_start: float):
         """``placement="search"``: the GP mean's movement, pre-grasp to final posture,
@@ -392,11 +383,11 @@ class PrimitivesPlanner(ClosingPlanner):
             "contact_model": run.contact_model,
             "basis": str(self.basis),
             "k": run.basis.k,
-            "params": self.get_params(),
         }
+        tol = min(SEARCH_TOL, run.settings.max_penetration)
         found = search_grasps(
-            hand, obj, q_final, n_grasps, tol=min(SEARCH_TOL, run.settings.max_penetration),
-            reach=self.reach, q_from=q_pre, planner=self.name, fields=fields,
+            hand, obj, q_final, n_grasps, tol=tol, complete=False, reach=self.reach,
+            q_from=q_pre, planner=self.name, fields=fields,
         )  # fmt: skip
         search_time = time.perf_counter() - t0
         z_of = run.basis.to_synergy
@@ -406,7 +397,7 @@ class PrimitivesPlanner(ClosingPlanner):
             placed = {
                 k: float(g.params[k]) for k in ("normal_axis", "turn_deg", "palm_x", "palm_y")
             }
-            report = g.metrics
+            report = g.metrics  # the ranking metrics; _complete evaluates the rest
             key = self._key(report)
             pre = StageRecord(
                 "pre_grasp",
@@ -444,18 +435,22 @@ class PrimitivesPlanner(ClosingPlanner):
                              "force_closure": 0.0},
             )  # fmt: skip
             grasps.append(self._complete(hand, obj, run, g))
+        none = (
+            f"no placement of the search grid gives {MIN_CONTACTS} contacts within "
+            f"{tol * 1e3:.0f} mm of exact non-penetration (category {pred.category})"
+        )
+        return self._result(grasps, n_grasps, none, pred, t_start)
+
+    @staticmethod
+    def _result(grasps: list, n_grasps: int, none: str, pred, t_start: float) -> PlanResult:
+        """The PlanResult of either placement; ``none``: the reason when no grasp."""
         reason = ""
         if not grasps:
-            reason = (
-                f"no placement of the search grid gives {MIN_CONTACTS} contacts within "
-                f"{SEARCH_TOL * 1e3:.0f} mm of exact non-penetration (category {pred.category})"
-            )
+            reason = none
         elif len(grasps) < n_grasps:
             reason = f"found {len(grasps)} of {n_grasps} grasps"
         log.info(
-            "primitives planner (search): %d grasps in %.2f s",
-            len(grasps),
-            time.perf_counter() - t_start,
+            "primitives planner: %d grasps in %.2f s", len(grasps), time.perf_counter() - t_start
         )
         return PlanResult(tuple(grasps), reason, {"category": float(pred.category)})
 
