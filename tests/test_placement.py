@@ -8,7 +8,9 @@ import pytest
 
 import planners
 from handsim.objects import load
+from handsim.quality import evaluate_contacts
 from handsim.sim import placement as pl
+from handsim.sim import wrap
 from handsim.sim.wrap import SphereCover
 
 CUBE = "primitive:box:0.05,0.05,0.05:0.12"
@@ -35,6 +37,36 @@ def test_closing_every_placement_at_once_matches_closing_each_alone(hand, cube):
         assert (c is None) == (single is None)
         if c is not None:
             assert c.links == single.links and np.array_equal(c.points, single.points)
+
+
+def test_sampling_the_closing_paths_in_chunks_matches_sampling_them_whole(hand, cube, monkeypatch):
+    poses = np.stack([t for t, _ in pl.search_placements(cube)[::17]])
+    q_open = hand.pose("open")
+    q_to = np.clip(q_open + 1.2, hand.lower, hand.upper)
+    assert wrap.PATH_CHUNK < wrap.PATH_SAMPLES
+    chunked = pl.close_chains(hand, cube, poses, q_open, q_to)
+    monkeypatch.setattr(wrap, "PATH_CHUNK", wrap.PATH_SAMPLES)  # every sample at once
+    whole = pl.close_chains(hand, cube, poses, q_open, q_to)
+    assert np.array_equal(chunked, whole)
+
+
+def test_placements_rank_as_the_full_hull_metrics_rank_them(hand, cube):
+    q_target = np.clip(hand.pose("open") + 1.0, hand.lower, hand.upper)
+    ranked = pl.ranked_placements(hand, cube, q_target)
+    keys = []
+    for g in ranked:
+        full = evaluate_contacts(
+            g.contacts, cube.center_mass, cube.characteristic_length,
+            metrics=("force_closure", "hull"),
+        )  # fmt: skip
+        assert full.force_closure == g.metrics.force_closure
+        if not full.force_closure:
+            assert full.epsilon_l1 == 0.0 and g.metrics.status["hull"] == "skipped"
+        else:
+            assert full.epsilon_l1 == g.metrics.epsilon_l1 > 0
+        keys.append((not full.force_closure, -full.epsilon_l1))
+    assert {k[0] for k in keys} == {False, True}  # both kinds were ranked
+    assert keys == sorted(keys)
 
 
 def test_a_cover_refuses_postures_that_do_not_match_its_palm_poses(hand, cube):

@@ -29,7 +29,7 @@ from handsim.errors import HandsimError
 from handsim.grasp import Grasp
 from handsim.hand import Hand
 from handsim.penetration import penetration
-from handsim.quality import evaluate
+from handsim.quality import QualityReport, evaluate, evaluate_contacts
 from handsim.sim.heuristic import PALM_FACE_Z
 from handsim.sim.wrap import SphereCover, close_chain
 
@@ -149,8 +149,9 @@ def ranked_placements(
     force closure, then L1 ε: the fingers close from ``q_from`` (None: the ``open``
     pose) toward ``q_target`` and on along the same direction up to ``reach`` times
     the way. ``fields``: further :class:`~handsim.grasp.Grasp` fields (μ, contact
-    model, basis). Each grasp carries its ranking metrics (force closure, ε, volume);
-    not yet certified: :func:`search_grasps` does that."""
+    model, basis). Each grasp carries its ranking metrics (force closure; ε and volume
+    where it is force closure, :func:`search_grasps` adds them to the others it
+    returns); not yet certified: :func:`search_grasps` does that."""
     fields = fields or {}
     q_open = hand.pose("open") if q_from is None else np.asarray(q_from, dtype=float)
     q_to = np.clip(q_open + reach * (q_target - q_open), hand.lower, hand.upper)
@@ -167,14 +168,34 @@ def ranked_placements(
             planner=planner, params={**values, "reach": reach, "method": "search"},
             object_spec=obj.spec, **fields,
         )  # fmt: skip
-        # the ranking metrics are the contacts' alone: no synergy basis to load
-        report = evaluate(
-            hand, obj, dataclasses.replace(grasp, k=None), metrics=("force_closure", "hull")
-        )
+        report = _ranking_metrics(obj, contacts, closure_only=True)
+        if report.force_closure:
+            report = _ranking_metrics(obj, contacts)
         grasp = dataclasses.replace(grasp, metrics=report)
-        scored.append((not report.force_closure, -report.epsilon_l1, k, grasp))
+        eps = report.epsilon_l1 if report.force_closure else 0.0
+        scored.append((not report.force_closure, -eps, k, grasp))
     scored.sort(key=lambda s: s[:3])
     return [s[-1] for s in scored]
+
+
+def _ranking_metrics(obj, contacts: Contacts, closure_only: bool = False) -> QualityReport:
+    """Force closure and the L1 hull's ε and volume of a contact set (the contacts'
+    alone: no hand Jacobian, no synergy basis); ``closure_only``: the closure LP alone.
+    Without force closure the origin is not inside the hull and ε is 0, so the hull
+    (~20 times the LP's time) is built only for the grasps it ranks."""
+    return evaluate_contacts(
+        contacts,
+        np.asarray(obj.center_mass, dtype=float),
+        float(obj.characteristic_length),
+        metrics=("force_closure",) if closure_only else ("force_closure", "hull"),
+    )
+
+
+def _ranked(obj, grasp: Grasp) -> Grasp:
+    """``grasp`` with its hull metrics when ranking skipped them (no force closure)."""
+    if grasp.metrics.status.get("hull") != "skipped":
+        return grasp
+    return dataclasses.replace(grasp, metrics=_ranking_metrics(obj, grasp.contacts))
 
 
 def _certified(hand, obj, grasp: Grasp) -> Grasp:
@@ -200,7 +221,7 @@ def search_grasps(
             break
         grasp = _certified(hand, obj, grasp)
         if grasp.penetration <= tol:
-            out.append(_complete(hand, obj, grasp) if complete else grasp)
+            out.append(_complete(hand, obj, grasp) if complete else _ranked(obj, grasp))
     return out
 
 

@@ -71,8 +71,10 @@ THUMB_LOCAL = 3_000
 THUMB_SPREAD = 0.1
 THUMB_KEEP = 8
 
-#: Samples along a closing path (a finger's first contact is then bisected).
+#: Samples along a closing path (a finger's first contact is then bisected); they
+#: are taken PATH_CHUNK at a time, and a path stops being sampled once it touches.
 PATH_SAMPLES = 16
+PATH_CHUNK = 4
 BISECTIONS = 8
 
 #: Link names the opening counts as the palm.
@@ -248,12 +250,20 @@ def _first_contact(cover: SphereCover, q0: np.ndarray, q1: np.ndarray, tol: floa
     q1 = np.atleast_2d(q1)
     q0 = np.broadcast_to(q0, q1.shape)
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
-    qs = q0[:, None, :] + s[None, :, None] * (q1 - q0)[:, None, :]
-    gap, _ = cover.repeat(PATH_SAMPLES).gaps(qs.reshape(-1, q1.shape[1]))
-    gmin = gap.min(axis=1).reshape(len(q1), PATH_SAMPLES)
-    touched = gmin <= tol
-    hit = touched.any(axis=1)
-    first = touched.argmax(axis=1)
+    hit = np.zeros(len(q1), dtype=bool)
+    first = np.zeros(len(q1), dtype=np.int64)
+    for a in range(0, PATH_SAMPLES, PATH_CHUNK):
+        rows = np.flatnonzero(~hit)
+        if rows.size == 0:
+            break
+        sc = s[a : a + PATH_CHUNK]
+        d0, d1 = q0[rows], (q1 - q0)[rows]
+        qs = d0[:, None, :] + sc[None, :, None] * d1[:, None, :]
+        gap, _ = cover.take(rows).repeat(len(sc)).gaps(qs.reshape(-1, q1.shape[1]))
+        touched = gap.min(axis=1).reshape(len(rows), len(sc)) <= tol
+        now = touched.any(axis=1)
+        hit[rows[now]] = True
+        first[rows[now]] = a + touched[now].argmax(axis=1)
     out = np.ones(len(q1))
     if hit.any():
         lo = s[np.maximum(first[hit] - 1, 0)]
@@ -281,11 +291,11 @@ def close_chain(
     target = np.array(np.atleast_2d(target), dtype=float)
     q = np.broadcast_to(np.asarray(q0, dtype=float), target.shape).copy()
     tree = hand.tree
-    cols = {}
+    moves = np.zeros((len(cover.links), len(hand.joint_names)), dtype=bool)  # link k's joints
     for k, li in enumerate(cover.links):
         joints20 = [tree.joint_of_link[a] for a in tree.ancestors(int(li))]
         moving = {hand.all_joint_names[j] for j in joints20 if j >= 0}
-        cols[k] = np.array([n in moving for n in hand.joint_names])
+        moves[k] = [n in moving for n in hand.joint_names]
     last = len(cover.links) - 1
     active = np.ones(len(q), dtype=bool)
     for _ in range(len(cover.links)):
@@ -298,14 +308,12 @@ def close_chain(
         gap, _ = sub.gaps(q[idx])
         touch = cover.touching(gap, tol)
         done = (s >= 1.0) | touch[:, last] | ~touch.any(axis=1)
-        for row, i in enumerate(idx):
-            if done[row]:
-                active[i] = False
-                continue
-            for k in np.flatnonzero(touch[row]):
-                target[i, cols[k]] = q[i, cols[k]]  # these joints stop here
-            if np.allclose(target[i], q[i]):
-                active[i] = False
+        go = idx[~done]
+        stop = (touch[~done, :, None] & moves[None]).any(axis=1)  # joints of touching links
+        target[go] = np.where(stop, q[go], target[go])  # these joints stop here
+        arrived = np.isclose(target[go], q[go]).all(axis=1)
+        active[idx[done]] = False
+        active[go[arrived]] = False
     return q
 
 
