@@ -20,7 +20,9 @@ posture).
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import itertools
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -30,6 +32,7 @@ from handsim.grasp import Grasp
 from handsim.hand import Hand
 from handsim.penetration import penetration
 from handsim.quality import QualityReport, evaluate, evaluate_contacts
+from handsim.quality.wrench import primitive_wrenches
 from handsim.sim.heuristic import PALM_FACE_Z
 from handsim.sim.wrap import SphereCover, close_chain
 
@@ -143,15 +146,18 @@ def ranked_placements(
     hand: Hand, obj, q_target: np.ndarray, reach: float = 1.5, gap: float = 0.002,
     tol: float = SEARCH_TOL, q_from: np.ndarray | None = None, grid: dict | None = None,
     planner: str = "placement-search", fields: dict | None = None,
-) -> list[Grasp]:  # fmt: skip
+) -> Iterator[Grasp]:  # fmt: skip
     """Every placement of ``grid`` with at least :data:`MIN_CONTACTS` contacts, executed
-    (module docstring; all placements closed as one batch) and ranked best first by
-    force closure, then L1 ε: the fingers close from ``q_from`` (None: the ``open``
-    pose) toward ``q_target`` and on along the same direction up to ``reach`` times
-    the way. ``fields``: further :class:`~handsim.grasp.Grasp` fields (μ, contact
-    model, basis). Each grasp carries its ranking metrics (force closure; ε and volume
-    where it is force closure, :func:`search_grasps` adds them to the others it
-    returns); not yet certified: :func:`search_grasps` does that."""
+    (module docstring; all placements closed as one batch) and yielded best first by
+    force closure, then L1 ε, then grid order: the fingers close from ``q_from`` (None:
+    the ``open`` pose) toward ``q_target`` and on along the same direction up to
+    ``reach`` times the way. ``fields``: further :class:`~handsim.grasp.Grasp` fields
+    (μ, contact model, basis). Each grasp carries its ranking metrics (force closure; ε
+    and volume where it is force closure, :func:`search_grasps` adds them to the others
+    it returns); not yet certified: :func:`search_grasps` does that.
+
+    Lazy: a force-closure grasp's hull is built only when its ε could still come
+    next (:func:`_by_epsilon`), so taking the first few costs a few hulls."""
     fields = fields or {}
     q_open = hand.pose("open") if q_from is None else np.asarray(q_from, dtype=float)
     q_to = np.clip(q_open + reach * (q_target - q_open), hand.lower, hand.upper)
@@ -159,23 +165,54 @@ def ranked_placements(
     poses = np.stack([t for t, _ in placements])
     closed = close_chains(hand, obj, poses, q_open, q_to, tol)
     found = cover_contacts(hand, obj, poses, closed, tol)
-    scored = []
+    closure, rest = [], []
     for k, ((t, values), q, contacts) in enumerate(zip(placements, closed, found, strict=True)):
         if contacts is None or len(contacts.links) < MIN_CONTACTS:
             continue
         grasp = Grasp(
             object_from_palm=t, q=q, contacts=contacts, q_pregrasp=q_open, hand=hand.name,
             planner=planner, params={**values, "reach": reach, "method": "search"},
-            object_spec=obj.spec, **fields,
+            object_spec=obj.spec, metrics=_ranking_metrics(obj, contacts, closure_only=True),
+            **fields,
         )  # fmt: skip
-        report = _ranking_metrics(obj, contacts, closure_only=True)
-        if report.force_closure:
-            report = _ranking_metrics(obj, contacts)
-        grasp = dataclasses.replace(grasp, metrics=report)
-        eps = report.epsilon_l1 if report.force_closure else 0.0
-        scored.append((not report.force_closure, -eps, k, grasp))
-    scored.sort(key=lambda s: s[:3])
-    return [s[-1] for s in scored]
+        (closure if grasp.metrics.force_closure else rest).append((k, grasp))
+    yield from _by_epsilon(obj, closure)
+    # without force closure the origin is not inside the hull: ε is 0 for all of these
+    yield from (grasp for _, grasp in rest)
+
+
+#: Unit wrench directions whose support values bound a hull's ε from above (the
+#: ball of radius ε about the origin lies in the hull, so ε <= max_i u . w_i for every
+#: unit u): the 12 signed axes and 116 fixed random directions.
+_BOUND_DIRECTIONS = np.vstack(
+    [np.eye(6), -np.eye(6), np.random.default_rng(0).normal(size=(116, 6))]
+)
+_BOUND_DIRECTIONS /= np.linalg.norm(_BOUND_DIRECTIONS, axis=1, keepdims=True)
+#: Added to the bound: far above qhull's round-off in ε, far below ε's scale (~0.01).
+_BOUND_SLACK = 1e-9
+
+
+def _by_epsilon(obj, candidates: list[tuple[int, Grasp]]) -> Iterator[Grasp]:
+    """Force-closure ``candidates`` (grid index, grasp) in the order of (-ε, index),
+    building a hull only when its grasp's upper bound on ε (:data:`_BOUND_DIRECTIONS`)
+    could still put it next: a grasp is yielded once no unbuilt one can beat it."""
+    centre = np.asarray(obj.center_mass, dtype=float)
+    L = float(obj.characteristic_length)
+    pending = []  # heap of (-upper bound, index, grasp)
+    for k, grasp in candidates:
+        W = primitive_wrenches(grasp.contacts, centre, L)
+        bound = float((W @ _BOUND_DIRECTIONS.T).max(axis=0).min()) + _BOUND_SLACK
+        pending.append((-bound, k, grasp))
+    heapq.heapify(pending)
+    built = []  # heap of (-ε, index, grasp)
+    while pending or built:
+        if built and (not pending or built[0][:2] <= pending[0][:2]):
+            yield heapq.heappop(built)[2]
+            continue
+        _, k, grasp = heapq.heappop(pending)
+        report = _ranking_metrics(obj, grasp.contacts)
+        eps = report.epsilon_l1 if np.isfinite(report.epsilon_l1) else 0.0  # a failed hull
+        heapq.heappush(built, (-eps, k, dataclasses.replace(grasp, metrics=report)))
 
 
 def _ranking_metrics(obj, contacts: Contacts, closure_only: bool = False) -> QualityReport:
@@ -229,15 +266,14 @@ def search_grasp(hand: Hand, obj, q_target: np.ndarray, tol: float = SEARCH_TOL,
     """The best grasp of :func:`ranked_placements` within ``tol`` of exact
     non-penetration; when none is, the best placement regardless (its ``penetration``
     says how deep)."""
-    ranked = ranked_placements(hand, obj, q_target, tol=tol, **search)
-    if not ranked:
-        raise HandsimError(
-            f"no placement of the search grid gives {MIN_CONTACTS} contacts on {obj.spec}"
-        )
     fallback = None
-    for grasp in ranked:
+    for grasp in ranked_placements(hand, obj, q_target, tol=tol, **search):
         grasp = _certified(hand, obj, grasp)
         if grasp.penetration <= tol:
             return _complete(hand, obj, grasp)
         fallback = fallback or grasp
+    if fallback is None:
+        raise HandsimError(
+            f"no placement of the search grid gives {MIN_CONTACTS} contacts on {obj.spec}"
+        )
     return _complete(hand, obj, fallback)

@@ -20,7 +20,9 @@ For an object (any mesh):
    opening); the links
    within 1 mm are the contacts, and the force-closure grasps of largest L1 ε whose
    exact penetration is ≤ 1 mm are returned with every metric. All 300 close as one
-   batch. The rule placement predicted the thumb's place badly (the chips can's thumb
+   batch. Where this pass finds too few force-closure grasps, further passes
+   (:data:`FALLBACK_PASSES`, ``fallback``) close the fingers further, then hold the
+   object off the palm. The rule placement predicted the thumb's place badly (the chips can's thumb
    23 mm up its axis from the fingers' span, no balance of moments): with it the top
    grasp held 27 of the catalogue's 132 (object, seed) runs, with the search 51
    (docs/primitives.md).
@@ -95,6 +97,13 @@ RETREAT_STEP = 4e-3
 RETREAT_STEPS = 60
 #: How the predicted movement is placed on the object (module docstring).
 PLACEMENTS = ("rule", "search")
+#: The searched placement's further passes, (reach, palm gap in m) in turn, while the
+#: passes so far found fewer than ``n_grasps`` force-closure grasps (``fallback``): the
+#: fingers close twice the predicted travel, then the object sits 15 mm off the palm
+#: face so that the fingers reach round it instead of pressing it to the palm.
+FALLBACK_PASSES = ((2.0, 0.002), (1.5, 0.015))
+#: The first pass's palm gap (m).
+SEARCH_GAP = 0.002
 
 
 class PathBasis:
@@ -197,6 +206,9 @@ class PrimitivesPlanner(ClosingPlanner):
         ``clearance``, ``squeeze``, ``sample_sd`` and ``close_step`` apply to it only).
     reach : with ``placement="search"``, how far the fingers may close toward and past
         the predicted final posture, as a multiple of the pre-grasp → final travel.
+    fallback : with ``placement="search"``, search again by :data:`FALLBACK_PASSES`
+        while fewer than ``n_grasps`` grasps are force closure (a single pass where the
+        first finds them).
     """
 
     name = "primitives"
@@ -213,6 +225,7 @@ class PrimitivesPlanner(ClosingPlanner):
         "contact_model": CONTACT_MODEL,
         "placement": Choice(*PLACEMENTS),
         "reach": Float(1.0),
+        "fallback": Rule("bool"),
     }
 
     def __init__(
@@ -230,6 +243,7 @@ class PrimitivesPlanner(ClosingPlanner):
         contact_model: str = "hard",
         placement: str = "search",
         reach: float = 1.5,
+        fallback: bool = True,
     ):
         self.model = model
         self.k = k
@@ -243,6 +257,7 @@ class PrimitivesPlanner(ClosingPlanner):
         self.contact_model = contact_model
         self.placement = placement
         self.reach = reach
+        self.fallback = fallback
 
     def _settings(self) -> CloseSettings:
         return replace(CloseSettings(), close_step=self.close_step, close_span=1.0 + self.squeeze)
@@ -385,17 +400,28 @@ class PrimitivesPlanner(ClosingPlanner):
             "k": run.basis.k,
         }
         tol = min(SEARCH_TOL, run.settings.max_penetration)
-        found = search_grasps(
-            hand, obj, q_final, n_grasps, tol=tol, complete=False, reach=self.reach,
-            q_from=q_pre, planner=self.name, fields=fields,
-        )  # fmt: skip
+        passes = [(self.reach, SEARCH_GAP)]
+        if self.fallback:
+            passes += [p for p in FALLBACK_PASSES if p != passes[0]]
+        found: list[Grasp] = []
+        for reach, gap in passes:
+            if sum(bool(g.metrics.force_closure) for g in found) >= n_grasps:
+                break
+            found += search_grasps(
+                hand, obj, q_final, n_grasps, tol=tol, complete=False, reach=reach, gap=gap,
+                q_from=q_pre, planner=self.name, fields=fields,
+            )  # fmt: skip
+        # best first over the passes (a stable sort: a pass's own order is kept)
+        found.sort(key=lambda g: (not g.metrics.force_closure, -self._key(g.metrics)[0]))
+        found = found[:n_grasps]
         search_time = time.perf_counter() - t0
         z_of = run.basis.to_synergy
         grasps = []
         params = self.get_params()
         for g in found:
             placed = {
-                k: float(g.params[k]) for k in ("normal_axis", "turn_deg", "palm_x", "palm_y")
+                k: float(g.params[k])
+                for k in ("normal_axis", "turn_deg", "palm_x", "palm_y", "gap", "reach")
             }
             report = g.metrics  # the ranking metrics; _complete evaluates the rest
             key = self._key(report)
@@ -437,7 +463,8 @@ class PrimitivesPlanner(ClosingPlanner):
             grasps.append(self._complete(hand, obj, run, g))
         none = (
             f"no placement of the search grid gives {MIN_CONTACTS} contacts within "
-            f"{tol * 1e3:.0f} mm of exact non-penetration (category {pred.category})"
+            f"{tol * 1e3:.0f} mm of exact non-penetration in {len(passes)} passes "
+            f"(category {pred.category})"
         )
         return self._result(grasps, n_grasps, none, pred, t_start)
 
