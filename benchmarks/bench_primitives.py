@@ -11,7 +11,8 @@
    ``--repeats`` runs (the descriptors are computed once: they are cached).
 2. Plan: ``planners.get("primitives", placement=...).plan(hand, obj, 1, seed=0)`` on
    every catalogue object (or the first ``--objects``), after one warm-up plan (model
-   load), for the searched placement (the default), the category rule or both; median
+   load), for the searched placement (the default; ``--one-pass``: also without its
+   fallback passes), the category rule or both; median
    and max of the per-object wall time, and the share of it in each stage
    (prediction; the placement search, or the best candidate's approach and closing).
 
@@ -64,14 +65,14 @@ def _fit(args) -> None:
     )
 
 
-def _plan(args, placement: str) -> None:
+def _plan(args, placement: str, fallback: bool = True) -> None:
     import planners
     from handsim.hand import load_hand
     from handsim.objects import catalogue_specs, load
 
     hand = load_hand("hand15")
     specs = catalogue_specs()[: args.objects] if args.objects else catalogue_specs()
-    planner = planners.get("primitives", placement=placement)
+    planner = planners.get("primitives", placement=placement, fallback=fallback)
     planner.plan(hand, load(specs[0]), 1, seed=0)  # warm-up: model load, solver compile
     times, stages, found = [], [], 0
     for spec in specs:
@@ -84,8 +85,9 @@ def _plan(args, placement: str) -> None:
             stages.append([result[0].stage_times[s] for s in ("pre_grasp", "contact")])
     share = np.median(np.array(stages) / np.array(times)[: len(stages), None], axis=0)
     second = "placement search" if placement == "search" else "best candidate's closing"
+    passes = ", one pass" if placement == "search" and not fallback else ""
     print(
-        f"plan 1 grasp ({placement} placement) on {len(specs)} objects ({found} with a "
+        f"plan 1 grasp ({placement} placement{passes}) on {len(specs)} objects ({found} with a "
         f"grasp): median {statistics.median(times):.2f} s, max {max(times):.2f} s per "
         f"object; median share: prediction {100 * share[0]:.0f} %, {second} "
         f"{100 * share[1]:.0f} %"
@@ -99,6 +101,9 @@ def main() -> None:
     ap.add_argument("--objects", type=int, default=0, help="first N catalogue objects")
     ap.add_argument("--skip-fit", action="store_true")
     ap.add_argument("--placement", choices=("search", "rule", "both"), default="both")
+    ap.add_argument(
+        "--one-pass", action="store_true", help="also the searched placement without fallback"
+    )
     args = ap.parse_args()
     from handsim.bench.manifest import machine
 
@@ -111,6 +116,8 @@ def main() -> None:
         _fit(args)
     for placement in ("search", "rule") if args.placement == "both" else (args.placement,):
         _plan(args, placement)
+        if placement == "search" and args.one_pass:
+            _plan(args, placement, fallback=False)
 
 
 if __name__ == "__main__":

@@ -303,6 +303,24 @@ def test_lp_decision_agrees_with_qhull_and_soc_dominates(seed, n, mu, model):
         assert soc.epsilon >= hull.epsilon - 1e-6
 
 
+def test_the_nearest_facet_normals_support_the_hull_at_epsilon_and_beyond():
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(10):
+        W = Q.primitive_wrenches(random_grasp(rng, 4), O, 0.05)
+        hull = Q.hull_metrics(W)
+        if hull.epsilon <= 0:
+            assert hull.nearest is None
+            continue
+        assert hull.nearest.shape == (Q.hull.NEAREST_FACETS, 6)
+        assert np.allclose(np.linalg.norm(hull.nearest, axis=1), 1.0)
+        support = (W @ hull.nearest.T).max(axis=0)  # h(u) >= epsilon for every unit u
+        assert support[0] == pytest.approx(hull.epsilon, abs=1e-12)
+        assert np.all(support >= hull.epsilon - 1e-12) and np.all(np.diff(support) >= -1e-12)
+        checked += 1
+    assert checked >= 3
+
+
 def test_joggled_hull_matches_merged_hull():
     rng = np.random.default_rng(5)
     for _ in range(5):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -11,14 +11,20 @@ from handsim.config import TOL
 from handsim.quality.report import OK
 from handsim.quality.wrench import _rank
 
+#: How many of the facets nearest the origin a HullResult keeps the normals of.
+NEAREST_FACETS = 32
+
 
 @dataclass(frozen=True)
 class HullResult:
-    """Ferrari-Canny epsilon (N per N of total normal force) and GWS volume (N^6)."""
+    """Ferrari-Canny epsilon (N per N of total normal force) and GWS volume (N^6);
+    ``nearest``: the unit outward normals (k, 6) of the :data:`NEAREST_FACETS` facets
+    nearest the origin, nearest first (None without a hull about the origin)."""
 
     epsilon: float
     volume: float
     reason: str
+    nearest: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
@@ -56,8 +62,10 @@ def hull_metrics(W: np.ndarray, qhull_options: str = "Q0") -> HullResult:
             reason = f"qhull failed: {str(exc).splitlines()[0] if str(exc) else exc}"
     if hull is None:
         return HullResult(0.0, 0.0, reason)
-    eps = float(np.min(-hull.equations[:, -1]))
+    offsets = -hull.equations[:, -1]
+    eps = float(np.min(offsets))
     volume = float(hull.volume)
     if eps <= TOL.rank_tol:
         return HullResult(0.0, volume, "origin outside or on the hull boundary")
-    return HullResult(eps, volume, OK)
+    nearest = np.argsort(offsets, kind="stable")[:NEAREST_FACETS]
+    return HullResult(eps, volume, OK, hull.equations[nearest, :6])

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import itertools
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -32,6 +33,7 @@ from handsim.grasp import Grasp
 from handsim.hand import Hand
 from handsim.penetration import penetration
 from handsim.quality import QualityReport, evaluate, evaluate_contacts
+from handsim.quality.hull import hull_metrics
 from handsim.quality.wrench import primitive_wrenches
 from handsim.sim.heuristic import PALM_FACE_Z
 from handsim.sim.wrap import SphereCover, close_chain
@@ -183,11 +185,9 @@ def ranked_placements(
 
 #: Unit wrench directions whose support values bound a hull's ε from above (the
 #: ball of radius ε about the origin lies in the hull, so ε <= max_i u . w_i for every
-#: unit u): the 12 signed axes and 116 fixed random directions.
-_BOUND_DIRECTIONS = np.vstack(
-    [np.eye(6), -np.eye(6), np.random.default_rng(0).normal(size=(116, 6))]
-)
-_BOUND_DIRECTIONS /= np.linalg.norm(_BOUND_DIRECTIONS, axis=1, keepdims=True)
+#: unit u): the 12 signed axes; the nearest facets' normals of every hull built join
+#: them, which tightens the bounds of similar grasps.
+_BOUND_DIRECTIONS = np.vstack([np.eye(6), -np.eye(6)])
 #: Added to the bound: far above qhull's round-off in ε, far below ε's scale (~0.01).
 _BOUND_SLACK = 1e-9
 
@@ -196,23 +196,52 @@ def _by_epsilon(obj, candidates: list[tuple[int, Grasp]]) -> Iterator[Grasp]:
     """Force-closure ``candidates`` (grid index, grasp) in the order of (-ε, index),
     building a hull only when its grasp's upper bound on ε (:data:`_BOUND_DIRECTIONS`)
     could still put it next: a grasp is yielded once no unbuilt one can beat it."""
+    if not candidates:
+        return
     centre = np.asarray(obj.center_mass, dtype=float)
     L = float(obj.characteristic_length)
-    pending = []  # heap of (-upper bound, index, grasp)
-    for k, grasp in candidates:
-        W = primitive_wrenches(grasp.contacts, centre, L)
-        bound = float((W @ _BOUND_DIRECTIONS.T).max(axis=0).min()) + _BOUND_SLACK
-        pending.append((-bound, k, grasp))
-    heapq.heapify(pending)
+    index = np.array([k for k, _ in candidates])
+    W = [primitive_wrenches(g.contacts, centre, L) for _, g in candidates]
+    stacked = np.vstack(W)
+    starts = np.r_[0, np.cumsum([len(w) for w in W])[:-1]]
+
+    def support(directions: np.ndarray) -> np.ndarray:
+        """(n,) the smallest support value over ``directions`` of each candidate."""
+        return np.maximum.reduceat(stacked @ directions.T, starts, axis=0).min(axis=1)
+
+    bound = support(_BOUND_DIRECTIONS) + _BOUND_SLACK
+    unbuilt = np.ones(len(W), dtype=bool)
     built = []  # heap of (-ε, index, grasp)
-    while pending or built:
-        if built and (not pending or built[0][:2] <= pending[0][:2]):
+    while unbuilt.any() or built:
+        if unbuilt.any():
+            # the unbuilt candidate that could come next: largest bound, then grid order
+            rows = np.flatnonzero(unbuilt)
+            u = rows[np.lexsort((index[rows], -bound[rows]))[0]]
+        if built and (not unbuilt.any() or built[0][:2] <= (-bound[u], index[u])):
             yield heapq.heappop(built)[2]
             continue
-        _, k, grasp = heapq.heappop(pending)
-        report = _ranking_metrics(obj, grasp.contacts)
+        unbuilt[u] = False
+        grasp = candidates[u][1]
+        report, nearest = _hull_report(grasp.metrics, W[u])
         eps = report.epsilon_l1 if np.isfinite(report.epsilon_l1) else 0.0  # a failed hull
-        heapq.heappush(built, (-eps, k, dataclasses.replace(grasp, metrics=report)))
+        heapq.heappush(built, (-eps, int(index[u]), dataclasses.replace(grasp, metrics=report)))
+        if nearest is not None and unbuilt.any():
+            bound = np.minimum(bound, support(nearest) + _BOUND_SLACK)
+
+
+def _hull_report(closure: QualityReport, W: np.ndarray) -> tuple[QualityReport, np.ndarray]:
+    """The closure-only report with the L1 hull's ε and volume of wrenches W added (as
+    :func:`_ranking_metrics` would give them), and the hull's nearest facet normals."""
+    t0 = time.perf_counter()
+    hull = hull_metrics(W)
+    report = dataclasses.replace(
+        closure,
+        epsilon_l1=hull.epsilon,
+        gws_volume=hull.volume,
+        status={**closure.status, "hull": hull.reason},
+        time_s={**closure.time_s, "hull": time.perf_counter() - t0},
+    )
+    return report, hull.nearest
 
 
 def _ranking_metrics(obj, contacts: Contacts, closure_only: bool = False) -> QualityReport:

@@ -22,10 +22,10 @@ For an object (any mesh):
    exact penetration is ≤ 1 mm are returned with every metric. All 300 close as one
    batch. Where this pass finds too few force-closure grasps, further passes
    (:data:`FALLBACK_PASSES`, ``fallback``) close the fingers further, then hold the
-   object off the palm. The rule placement predicted the thumb's place badly (the chips can's thumb
-   23 mm up its axis from the fingers' span, no balance of moments): with it the top
-   grasp held 27 of the catalogue's 132 (object, seed) runs, with the search 51
-   (docs/primitives.md).
+   object off the palm. The rule placement predicted the thumb's place badly (the
+   chips can's thumb 23 mm up its axis from the fingers' span, no balance of
+   moments): with it the top grasp held 27 of the catalogue's 132 (object, seed) runs,
+   with one pass of the search 51, with the fallback passes 60 (docs/primitives.md).
 
    ``placement="rule"``, the seed's approach by category
    (:data:`planners.primitives.tasks.APPROACH`): the object's principal axes along the
