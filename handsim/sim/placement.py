@@ -246,9 +246,9 @@ def _hull_report(closure: QualityReport, W: np.ndarray) -> tuple[QualityReport, 
 
 def _ranking_metrics(obj, contacts: Contacts, closure_only: bool = False) -> QualityReport:
     """Force closure and the L1 hull's ε and volume of a contact set (the contacts'
-    alone: no hand Jacobian, no synergy basis); ``closure_only``: the closure LP alone.
-    Without force closure the origin is not inside the hull and ε is 0, so the hull
-    (~20 times the LP's time) is built only for the grasps it ranks."""
+    alone: no hand Jacobian, no synergy basis); ``closure_only``: the closure LP alone,
+    what every candidate gets (the hull takes ~20 times the LP's time; without force
+    closure ε is 0, and :func:`_by_epsilon` adds the hull to the others as needed)."""
     return evaluate_contacts(
         contacts,
         np.asarray(obj.center_mass, dtype=float),
