@@ -12,6 +12,7 @@ from handsim.quality import evaluate_contacts
 from handsim.sim import placement as pl
 from handsim.sim import wrap
 from handsim.sim.wrap import SphereCover
+from planners.primitives.planner import FALLBACK_PASSES
 
 CUBE = "primitive:box:0.05,0.05,0.05:0.12"
 
@@ -92,3 +93,22 @@ def test_the_primitives_planner_can_search_the_placement(hand):
     assert best.z.shape == (4,) and best.k == 4
     # the closing started from the predicted movement's pre-grasp, not the open pose
     assert not np.allclose(best.q_pregrasp, hand.pose("open"))
+
+
+@pytest.mark.slow
+def test_the_fallback_passes_search_again_only_without_force_closure(hand):
+    sponge = load("ycb:026_sponge")  # one pass: the best placement is not force closure
+    one = planners.get("primitives", fallback=False).plan(hand, sponge, n_grasps=1, seed=0)
+    more = planners.get("primitives").plan(hand, sponge, n_grasps=1, seed=0)
+    assert not one.grasps[0].metrics.force_closure
+    best = more.grasps[0]
+    assert best.metrics.force_closure and best.penetration <= pl.SEARCH_TOL
+    placed = best.trace[0].scores
+    assert (placed["reach"], placed["gap"]) in FALLBACK_PASSES
+    # where the first pass finds force closure, no further pass changes the grasp
+    ball = load("primitive:sphere:0.035:0.06")
+    a = planners.get("primitives", fallback=False).plan(hand, ball, n_grasps=1, seed=0)
+    b = planners.get("primitives").plan(hand, ball, n_grasps=1, seed=0)
+    assert a.grasps[0].metrics.force_closure
+    assert np.array_equal(a.grasps[0].q, b.grasps[0].q)
+    assert b.grasps[0].trace[0].scores["reach"] == 1.5
