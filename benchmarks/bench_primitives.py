@@ -1,7 +1,7 @@
 """Primitives model and planner speed (issue 21: fit <= 2 min, plan <= 0.5 s per object).
 
     python benchmarks/bench_primitives.py [--subjects 30] [--repeats 3] [--objects N]
-        [--skip-fit] [--placement search|rule|both]
+        [--skip-fit] [--placement search|rule|both] [--one-pass]
 
 1. Fit: the shipped model's recipe (``handsim primitives fit``, task set "seed": 30
    subjects x 44 tasks x 3 repetitions = 3,960 movements). Timed apart: the shape

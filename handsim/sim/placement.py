@@ -75,12 +75,14 @@ SEARCH_GRID = {
 #: A link this close (m) to the object touches it; the deepest exact penetration a
 #: searched grasp may have.
 SEARCH_TOL = 0.001
+#: The object's surface this far (m) from the palm face at every placement, by default.
+SEARCH_GAP = 0.002
 #: Fewer contacts than this cannot be force closure with hard fingers here; skipped.
 MIN_CONTACTS = 3
 
 
 def search_placements(
-    obj, gap: float = 0.002, grid: dict | None = None
+    obj, gap: float = SEARCH_GAP, grid: dict | None = None
 ) -> list[tuple[np.ndarray, dict]]:
     """(object_from_palm, its grid values) of every placement of ``grid`` (the keys of
     :data:`SEARCH_GRID`; None: that grid)."""
@@ -145,7 +147,7 @@ def cover_contacts(
 
 
 def ranked_placements(
-    hand: Hand, obj, q_target: np.ndarray, reach: float = 1.5, gap: float = 0.002,
+    hand: Hand, obj, q_target: np.ndarray, reach: float = 1.5, gap: float = SEARCH_GAP,
     tol: float = SEARCH_TOL, q_from: np.ndarray | None = None, grid: dict | None = None,
     planner: str = "placement-search", fields: dict | None = None,
 ) -> Iterator[Grasp]:  # fmt: skip
@@ -174,7 +176,7 @@ def ranked_placements(
         grasp = Grasp(
             object_from_palm=t, q=q, contacts=contacts, q_pregrasp=q_open, hand=hand.name,
             planner=planner, params={**values, "reach": reach, "method": "search"},
-            object_spec=obj.spec, metrics=_ranking_metrics(obj, contacts, closure_only=True),
+            object_spec=obj.spec, metrics=_closure_metrics(obj, contacts),
             **fields,
         )  # fmt: skip
         (closure if grasp.metrics.force_closure else rest).append((k, grasp))
@@ -198,10 +200,8 @@ def _by_epsilon(obj, candidates: list[tuple[int, Grasp]]) -> Iterator[Grasp]:
     could still put it next: a grasp is yielded once no unbuilt one can beat it."""
     if not candidates:
         return
-    centre = np.asarray(obj.center_mass, dtype=float)
-    L = float(obj.characteristic_length)
     index = np.array([k for k, _ in candidates])
-    W = [primitive_wrenches(g.contacts, centre, L) for _, g in candidates]
+    W = [_wrenches(obj, g.contacts) for _, g in candidates]
     stacked = np.vstack(W)
     starts = np.r_[0, np.cumsum([len(w) for w in W])[:-1]]
 
@@ -231,7 +231,8 @@ def _by_epsilon(obj, candidates: list[tuple[int, Grasp]]) -> Iterator[Grasp]:
 
 def _hull_report(closure: QualityReport, W: np.ndarray) -> tuple[QualityReport, np.ndarray]:
     """The closure-only report with the L1 hull's ε and volume of wrenches W added (as
-    :func:`_ranking_metrics` would give them), and the hull's nearest facet normals."""
+    :func:`handsim.quality.evaluate_contacts` would give them), and the hull's nearest
+    facet normals."""
     t0 = time.perf_counter()
     hull = hull_metrics(W)
     report = dataclasses.replace(
@@ -244,24 +245,31 @@ def _hull_report(closure: QualityReport, W: np.ndarray) -> tuple[QualityReport, 
     return report, hull.nearest
 
 
-def _ranking_metrics(obj, contacts: Contacts, closure_only: bool = False) -> QualityReport:
-    """Force closure and the L1 hull's ε and volume of a contact set (the contacts'
-    alone: no hand Jacobian, no synergy basis); ``closure_only``: the closure LP alone,
-    what every candidate gets (the hull takes ~20 times the LP's time; without force
-    closure ε is 0, and :func:`_by_epsilon` adds the hull to the others as needed)."""
+def _closure_metrics(obj, contacts: Contacts) -> QualityReport:
+    """The force-closure LP of a contact set (the contacts' alone: no hand Jacobian, no
+    synergy basis), what every candidate gets; :func:`_hull_report` adds the L1 hull
+    (~20 times the LP's time) where it is needed: without force closure ε is 0."""
     return evaluate_contacts(
         contacts,
         np.asarray(obj.center_mass, dtype=float),
         float(obj.characteristic_length),
-        metrics=("force_closure",) if closure_only else ("force_closure", "hull"),
+        metrics=("force_closure",),
     )
+
+
+def _wrenches(obj, contacts: Contacts) -> np.ndarray:
+    """The primitive wrenches of a contact set about the object's centre of mass, as
+    :func:`handsim.quality.evaluate_contacts` builds them."""
+    centre = np.asarray(obj.center_mass, dtype=float)
+    return primitive_wrenches(contacts, centre, float(obj.characteristic_length))
 
 
 def _ranked(obj, grasp: Grasp) -> Grasp:
     """``grasp`` with its hull metrics when ranking skipped them (no force closure)."""
     if grasp.metrics.status.get("hull") != "skipped":
         return grasp
-    return dataclasses.replace(grasp, metrics=_ranking_metrics(obj, grasp.contacts))
+    report, _ = _hull_report(grasp.metrics, _wrenches(obj, grasp.contacts))
+    return dataclasses.replace(grasp, metrics=report)
 
 
 def _certified(hand, obj, grasp: Grasp) -> Grasp:

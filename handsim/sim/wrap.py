@@ -252,12 +252,13 @@ def _first_contact(cover: SphereCover, q0: np.ndarray, q1: np.ndarray, tol: floa
     s = np.linspace(0.0, 1.0, PATH_SAMPLES)
     hit = np.zeros(len(q1), dtype=bool)
     first = np.zeros(len(q1), dtype=np.int64)
+    step = q1 - q0
     for a in range(0, PATH_SAMPLES, PATH_CHUNK):
         rows = np.flatnonzero(~hit)
         if rows.size == 0:
             break
         sc = s[a : a + PATH_CHUNK]
-        d0, d1 = q0[rows], (q1 - q0)[rows]
+        d0, d1 = q0[rows], step[rows]
         qs = d0[:, None, :] + sc[None, :, None] * d1[:, None, :]
         gap, _ = cover.take(rows).repeat(len(sc)).gaps(qs.reshape(-1, q1.shape[1]))
         touched = gap.min(axis=1).reshape(len(rows), len(sc)) <= tol

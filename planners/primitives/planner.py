@@ -66,7 +66,7 @@ from handsim.grasp import Grasp, PlanResult, StageRecord
 from handsim.motion.primitives import N_FRAMES
 from handsim.objects.curvature import shape_features
 from handsim.objects.descriptor import describe
-from handsim.sim.placement import MIN_CONTACTS, SEARCH_TOL, search_grasps
+from handsim.sim.placement import MIN_CONTACTS, SEARCH_GAP, SEARCH_TOL, search_grasps
 from planners.base import check_n_grasps
 from planners.closing import (
     CloseSettings,
@@ -101,9 +101,7 @@ PLACEMENTS = ("rule", "search")
 #: passes so far found fewer than ``n_grasps`` force-closure grasps (``fallback``): the
 #: fingers close twice the predicted travel, then the object sits 15 mm off the palm
 #: face so that the fingers reach round it instead of pressing it to the palm.
-FALLBACK_PASSES = ((2.0, 0.002), (1.5, 0.015))
-#: The first pass's palm gap (m).
-SEARCH_GAP = 0.002
+FALLBACK_PASSES = ((2.0, SEARCH_GAP), (1.5, 0.015))
 
 
 class PathBasis:
